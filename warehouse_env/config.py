@@ -1,0 +1,261 @@
+"""The one configuration of a warehouse: a frozen, validated dataclass.
+
+Every field is documented once, here, and checked in ``__post_init__`` so that
+bad input fails before anything is built. Make variants with
+``dataclasses.replace`` or with keyword overrides to ``warehouse_env.env``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from warehouse_env.core import connected_components
+from warehouse_env.layouts import PAPER_GOALS, PAPER_MAP, parse_ascii, random_map
+
+Cell = tuple[int, int]
+ObservationMode = Literal["paper", "channels", "local"]
+FinishedMode = Literal["park", "remove"]
+RenderMode = Literal["human", "ansi", "rgb_array"]
+
+OBSERVATION_MODES = ("paper", "channels", "local")
+FINISHED_MODES = ("park", "remove")
+RENDER_MODES = ("human", "ansi", "rgb_array")
+
+_PAPER = parse_ascii(PAPER_MAP)
+
+
+@dataclass(frozen=True, kw_only=True)
+class WarehouseConfig:
+    """Everything that defines a warehouse episode.
+
+    The defaults are the report's case 5: the 10 x 10 preset map with 4
+    obstacles and 4 robots delivering corner to opposite corner.
+    """
+
+    rows: int = _PAPER.rows
+    """Number of grid rows (row 0 at the top)."""
+    cols: int = _PAPER.cols
+    """Number of grid columns (col 0 at the left)."""
+    obstacles: tuple[Cell, ...] = _PAPER.obstacles
+    """Cells ``(row, col)`` holding a shelf; robots cannot enter them."""
+    spawns: tuple[Cell, ...] = _PAPER.spawns
+    """Start cell of each robot, in turn order (robot_0 first); all distinct."""
+    goals: tuple[Cell, ...] = PAPER_GOALS
+    """Delivery point of each robot, in the same order; all distinct, each
+    reachable from its robot's spawn around the obstacles."""
+    reward_move: float = -0.1
+    """Reward of a move to a cell that is not the robot's delivery point."""
+    reward_blocked: float = -2.0
+    """Reward of a blocked move (wall, obstacle or robot), instead of ``reward_move``."""
+    reward_delivered: float = 10.0
+    """Reward of the move that enters the robot's delivery point."""
+    reward_closer: float = 0.0
+    """Optional shaping (off at 0): each move adds ``reward_closer * (d_before -
+    d_after)``, d the shortest-path distance to the robot's delivery point, so
+    moving closer earns and moving away costs. Not in the report's model."""
+    max_cycles: int = 500
+    """The episode is truncated (never terminated) after this many cycles."""
+    observation: ObservationMode = "paper"
+    """``"paper"``: the report's rows x cols int8 matrix (0 empty, 1 this robot,
+    2 another robot, 3 obstacle). ``"channels"``: float32 one-hot planes
+    ``(4, rows, cols)``: obstacles, this robot, other robots, this robot's
+    delivery point. ``"local"``: float32 planes ``(3, 2r+1, 2r+1)`` centred on
+    the robot (r = ``view_radius``): blocked cells (obstacles and outside the
+    grid), other robots, and the delivery point, projected onto the window's
+    border when it lies outside."""
+    view_radius: int = 2
+    """Radius r of the ``"local"`` view; must stay 2 unless ``observation="local"``."""
+    finished: FinishedMode = "park"
+    """What a robot does once delivered: ``"park"`` stays on its delivery point
+    and blocks that cell; ``"remove"`` leaves the grid."""
+    fixed_agents: bool = False
+    """False: a finished robot leaves ``agents`` at the end of its cycle.
+    True: it stays in ``agents`` as a no-op (reward 0, action ignored) until the
+    episode ends, for libraries that need a fixed set of agents."""
+    action_mask: bool = False
+    """Put ``infos[robot]["action_mask"]`` (int8, 1 = the move is not blocked
+    by a wall or an obstacle) in every robot's info."""
+    random_maps: float | None = None
+    """None: the map above is used every episode. A float d in [0, 0.9]: every
+    ``reset`` draws a new solvable map of the same size and robot count with
+    obstacle density d from the env's seeded generator."""
+    render_mode: RenderMode | None = None
+    """``"ansi"``, ``"rgb_array"``, ``"human"`` (needs the ``render`` extra) or None."""
+
+    def __post_init__(self):
+        for name in ("rows", "cols", "max_cycles", "view_radius"):
+            _check_int(name, getattr(self, name), minimum=1)
+        for name in ("reward_move", "reward_blocked", "reward_delivered", "reward_closer"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise TypeError(f"{name} must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        for name in ("fixed_agents", "action_mask"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        _check_choice("observation", self.observation, OBSERVATION_MODES)
+        _check_choice("finished", self.finished, FINISHED_MODES)
+        if self.render_mode is not None:
+            _check_choice("render_mode", self.render_mode, RENDER_MODES)
+        if self.observation != "local" and self.view_radius != 2:
+            raise ValueError(
+                f"view_radius={self.view_radius} only applies to observation='local' "
+                f"(got observation={self.observation!r}); leave view_radius at 2 or use 'local'"
+            )
+        if self.random_maps is not None:
+            d = self.random_maps
+            if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0.0 <= d <= 0.9:
+                raise ValueError(
+                    f"random_maps must be None or an obstacle density in [0, 0.9], got {d!r}"
+                )
+            object.__setattr__(self, "random_maps", float(d))
+        for name in ("obstacles", "spawns", "goals"):
+            object.__setattr__(self, name, self._cells(name, getattr(self, name)))
+        self._check_map()
+
+    @property
+    def n_robots(self) -> int:
+        """Number of robots (the length of ``spawns``)."""
+        return len(self.spawns)
+
+    @property
+    def agents(self) -> list[str]:
+        """The robots' names, in turn order."""
+        return [f"robot_{i}" for i in range(self.n_robots)]
+
+    def obstacle_mask(self) -> np.ndarray:
+        """bool ``(rows, cols)``, True on obstacles."""
+        mask = np.zeros((self.rows, self.cols), dtype=bool)
+        for r, c in self.obstacles:
+            mask[r, c] = True
+        return mask
+
+    def with_map(self, rows: int, cols: int, obstacles, spawns, goals) -> WarehouseConfig:
+        """This config on another map (every other field kept)."""
+        return dataclasses.replace(
+            self, rows=rows, cols=cols, obstacles=obstacles, spawns=spawns, goals=goals
+        )
+
+    @classmethod
+    def from_ascii(cls, text: str, **fields) -> WarehouseConfig:
+        """Build a config from an ASCII map (legend in ``warehouse_env.layouts``).
+
+        Delivery points come from the map's lower-case letters or from
+        ``goals=[(row, col), ...]`` in robot order (not both).
+        """
+        parsed = parse_ascii(text)
+        for name in ("rows", "cols", "obstacles", "spawns"):
+            if name in fields:
+                raise TypeError(f"from_ascii takes {name} from the map; do not pass {name}=")
+        if parsed.goals is not None and "goals" in fields:
+            raise ValueError("the map marks delivery points and goals= was given too: use one")
+        if parsed.goals is None and "goals" not in fields:
+            raise ValueError(
+                "the map marks no delivery points: mark them with lower-case letters "
+                "or pass goals=[(row, col), ...] in robot order"
+            )
+        goals = fields.pop("goals", parsed.goals)
+        return cls(
+            rows=parsed.rows, cols=parsed.cols, obstacles=parsed.obstacles,
+            spawns=parsed.spawns, goals=goals, **fields,
+        )
+
+    @classmethod
+    def random(
+        cls, rows: int, cols: int, n_robots: int, density: float = 0.1, *, seed: int, **fields
+    ) -> WarehouseConfig:
+        """A random solvable map (every robot can reach its delivery point)."""
+        _check_int("rows", rows, minimum=1)
+        _check_int("cols", cols, minimum=1)
+        _check_int("n_robots", n_robots, minimum=1)
+        parsed = random_map(rows, cols, n_robots, density, np.random.default_rng(seed))
+        return cls(
+            rows=rows, cols=cols, obstacles=parsed.obstacles, spawns=parsed.spawns,
+            goals=parsed.goals, **fields,
+        )
+
+    def _cells(self, name: str, value) -> tuple[Cell, ...]:
+        if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+            raise TypeError(f"{name} must be a sequence of (row, col) pairs, got {value!r}")
+        cells = []
+        for k, cell in enumerate(value):
+            if isinstance(cell, (str, bytes)) or not hasattr(cell, "__len__") or len(cell) != 2:
+                raise TypeError(f"{name}[{k}] must be a (row, col) pair, got {cell!r}")
+            r, c = cell
+            for coord in (r, c):
+                if isinstance(coord, bool) or not isinstance(coord, (int, np.integer)):
+                    raise TypeError(f"{name}[{k}] = {cell!r}: coordinates must be ints")
+            r, c = int(r), int(c)
+            if not (0 <= r < self.rows and 0 <= c < self.cols):
+                raise ValueError(
+                    f"{name}[{k}] = {(r, c)} is off the {self.rows}x{self.cols} grid "
+                    f"(rows 0..{self.rows - 1}, cols 0..{self.cols - 1})"
+                )
+            cells.append((r, c))
+        return tuple(cells)
+
+    def _check_map(self) -> None:
+        if not self.spawns:
+            raise ValueError("spawns is empty: a warehouse needs at least one robot")
+        if len(self.goals) != len(self.spawns):
+            raise ValueError(
+                f"{len(self.spawns)} spawns but {len(self.goals)} goals: give one delivery point per robot"
+            )
+        obstacles = set(self.obstacles)
+        if len(obstacles) != len(self.obstacles):
+            raise ValueError("obstacles lists a cell twice")
+        for name in ("spawns", "goals"):
+            cells = getattr(self, name)
+            seen: dict[Cell, int] = {}
+            for k, cell in enumerate(cells):
+                if cell in obstacles:
+                    raise ValueError(f"{name}[{k}] = {cell} is on an obstacle; move it or remove the obstacle")
+                if cell in seen:
+                    raise ValueError(
+                        f"{name}[{seen[cell]}] and {name}[{k}] are both {cell}: "
+                        f"two robots cannot share a {name[:-1]}"
+                    )
+                seen[cell] = k
+        labels = connected_components(self.obstacle_mask())
+        for k, (spawn, goal) in enumerate(zip(self.spawns, self.goals)):
+            if spawn == goal:
+                raise ValueError(f"robot_{k} spawns on its own delivery point {goal}; move one of them")
+            if labels[spawn] != labels[goal]:
+                raise ValueError(
+                    f"robot_{k}'s delivery point {goal} cannot be reached from its spawn {spawn}: "
+                    "obstacles wall it off; remove an obstacle or move the delivery point"
+                )
+
+
+def paper_case(k: int, **fields) -> WarehouseConfig:
+    """The config of the report's case ``k`` (1..5, Table III).
+
+    Cases 1, 2, 3 and 5 use the preset map with its 4 obstacles, case 4 the same
+    corners without obstacles. Case 1 has robot A only; cases 2 and 3 robots A
+    and B; cases 4 and 5 all four. Keyword fields override the preset.
+    """
+    robots = {1: 1, 2: 2, 3: 2, 4: 4, 5: 4}
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or int(k) not in robots:
+        raise ValueError(f"unknown paper case {k!r}: the report has cases 1, 2, 3, 4 and 5")
+    n = robots[int(k)]
+    obstacles = () if int(k) == 4 else _PAPER.obstacles
+    return WarehouseConfig(
+        obstacles=obstacles, spawns=_PAPER.spawns[:n], goals=PAPER_GOALS[:n], **fields
+    )
+
+
+def _check_int(name: str, value, *, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an int, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+
+
+def _check_choice(name: str, value, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ValueError(f"unknown {name} {value!r}: choose one of {', '.join(map(repr, choices))}")

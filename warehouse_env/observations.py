@@ -1,0 +1,84 @@
+"""Observation encoders: what one robot sees of a :class:`~warehouse_env.core.Warehouse`.
+
+Each encoder has a cached ``space`` and is called as ``encoder(i)`` for robot
+``i``; the returned array always has the space's dtype and is a fresh copy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from warehouse_env.core import OBSTACLE, ROBOT, SELF, Warehouse
+
+
+class PaperEncoder:
+    """The report's state: the whole grid, 0 empty, 1 this robot, 2 another robot, 3 obstacle."""
+
+    def __init__(self, world: Warehouse):
+        self.world = world
+        self.space = spaces.Box(0, 3, (world.rows, world.cols), dtype=np.int8)
+
+    def __call__(self, i: int) -> np.ndarray:
+        obs = self.world.grid.copy()
+        obs[self.world.positions[i]] = SELF
+        return obs
+
+
+class ChannelsEncoder:
+    """One-hot planes ``(4, rows, cols)``: obstacles, this robot, other robots, own delivery point."""
+
+    def __init__(self, world: Warehouse):
+        self.world = world
+        self.space = spaces.Box(0.0, 1.0, (4, world.rows, world.cols), dtype=np.float32)
+
+    def __call__(self, i: int) -> np.ndarray:
+        world = self.world
+        obs = np.zeros(self.space.shape, dtype=np.float32)
+        grid = world.grid
+        np.equal(grid, OBSTACLE, out=obs[0], casting="unsafe")
+        np.equal(grid, ROBOT, out=obs[2], casting="unsafe")
+        pos = world.positions[i]
+        obs[(1, *pos)] = 1.0
+        if world.on_grid(i):
+            obs[(2, *pos)] = 0.0
+        obs[(3, *world.goals[i])] = 1.0
+        return obs
+
+
+class LocalEncoder:
+    """Egocentric planes ``(3, 2r+1, 2r+1)``: blocked cells, other robots, own delivery point.
+
+    Cells outside the grid count as blocked. A delivery point outside the
+    window is drawn on the window's border, in its direction.
+    """
+
+    def __init__(self, world: Warehouse, radius: int):
+        if world.pad != radius:
+            raise ValueError("the world must be padded by the view radius")
+        self.world = world
+        self.radius = radius
+        side = 2 * radius + 1
+        self.space = spaces.Box(0.0, 1.0, (3, side, side), dtype=np.float32)
+
+    def __call__(self, i: int) -> np.ndarray:
+        world, p = self.world, self.radius
+        r, c = world.positions[i]
+        window = world.padded[r : r + 2 * p + 1, c : c + 2 * p + 1]
+        obs = np.zeros(self.space.shape, dtype=np.float32)
+        np.equal(window, OBSTACLE, out=obs[0], casting="unsafe")
+        np.equal(window, ROBOT, out=obs[1], casting="unsafe")
+        if world.on_grid(i):
+            obs[1, p, p] = 0.0
+        gr, gc = world.goals[i]
+        obs[2, p + min(max(gr - r, -p), p), p + min(max(gc - c, -p), p)] = 1.0
+        return obs
+
+
+def make_encoder(observation: str, world: Warehouse, radius: int):
+    """The encoder for an observation mode name (validated by the config)."""
+    if observation == "paper":
+        return PaperEncoder(world)
+    if observation == "channels":
+        return ChannelsEncoder(world)
+    return LocalEncoder(world, radius)

@@ -1,0 +1,116 @@
+"""Rendering: a text grid, an RGB image from numpy, and a pygame window.
+
+``ansi`` and ``rgb_array`` need nothing beyond numpy. ``human`` imports pygame
+only when a frame is first shown (``pip install "warehouse-env[render]"``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from warehouse_env.core import Warehouse
+
+CELL_PIXELS = 32
+_BACKGROUND = (245, 245, 240)
+_GRIDLINE = (200, 200, 195)
+_SHELF = (90, 70, 50)
+_PALETTE = np.array(
+    [
+        (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
+        (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
+    ],
+    dtype=np.uint8,
+)
+
+
+def robot_letter(i: int) -> str:
+    """A, B, ..., Z, then robot indices beyond 25 as digits modulo 10."""
+    return chr(ord("A") + i) if i < 26 else str(i % 10)
+
+
+def ansi(world: Warehouse) -> str:
+    """The grid as text: ``#`` obstacle, ``A``.. robots, ``a``.. their pending delivery points.
+
+    A robot that has delivered is shown in lower case on its delivery point
+    (unless removed from the grid).
+    """
+    rows = [["."] * world.cols for _ in range(world.rows)]
+    for r, c in zip(*np.nonzero(world.obstacles)):
+        rows[r][c] = "#"
+    for i, (r, c) in enumerate(world.goals):
+        if not world.done[i]:
+            rows[r][c] = robot_letter(i).lower()
+    for i, (r, c) in enumerate(world.positions):
+        if world.on_grid(i):
+            letter = robot_letter(i)
+            rows[r][c] = letter.lower() if world.done[i] else letter
+    return "\n".join(" ".join(row) for row in rows) + "\n"
+
+
+def rgb_array(world: Warehouse, cell: int = CELL_PIXELS) -> np.ndarray:
+    """An ``(rows * cell, cols * cell, 3)`` uint8 image of the grid.
+
+    Shelves are dark squares, each robot a disc-like square in its colour, each
+    pending delivery point a hollow square in its robot's colour.
+    """
+    image = np.empty((world.rows * cell, world.cols * cell, 3), dtype=np.uint8)
+    image[:] = _BACKGROUND
+    image[::cell, :] = _GRIDLINE
+    image[:, ::cell] = _GRIDLINE
+    m = max(cell // 8, 1)
+    for r, c in zip(*np.nonzero(world.obstacles)):
+        image[r * cell + 1 : (r + 1) * cell, c * cell + 1 : (c + 1) * cell] = _SHELF
+    for i, (r, c) in enumerate(world.goals):
+        if world.done[i]:
+            continue
+        colour = _PALETTE[i % len(_PALETTE)]
+        y, x = r * cell, c * cell
+        image[y + m : y + cell - m + 1, x + m : x + 2 * m] = colour
+        image[y + m : y + cell - m + 1, x + cell - 2 * m + 1 : x + cell - m + 1] = colour
+        image[y + m : y + 2 * m, x + m : x + cell - m + 1] = colour
+        image[y + cell - 2 * m + 1 : y + cell - m + 1, x + m : x + cell - m + 1] = colour
+    for i, (r, c) in enumerate(world.positions):
+        if not world.on_grid(i):
+            continue
+        colour = _PALETTE[i % len(_PALETTE)]
+        inset = 2 * m if not world.done[i] else 3 * m
+        image[r * cell + inset : (r + 1) * cell - inset + 1, c * cell + inset : (c + 1) * cell - inset + 1] = colour
+    return image
+
+
+class HumanWindow:
+    """A pygame window showing :func:`rgb_array` frames at ``fps``."""
+
+    def __init__(self, fps: int):
+        try:
+            import pygame
+        except ImportError as err:
+            raise ImportError(
+                'render_mode="human" needs pygame: pip install "warehouse-env[render]" '
+                '(or use render_mode="rgb_array" / "ansi", which need nothing extra)'
+            ) from err
+        self._pygame = pygame
+        self._fps = fps
+        self._screen = None
+        self._clock = None
+
+    def show(self, frame: np.ndarray) -> None:
+        """Draw one frame, opening the window on the first call."""
+        pygame = self._pygame
+        if self._screen is None:
+            pygame.init()
+            pygame.display.set_caption("warehouse")
+            self._screen = pygame.display.set_mode((frame.shape[1], frame.shape[0]))
+            self._clock = pygame.time.Clock()
+        pygame.event.pump()
+        surface = pygame.surfarray.make_surface(frame.swapaxes(0, 1))
+        self._screen.blit(surface, (0, 0))
+        pygame.display.flip()
+        self._clock.tick(self._fps)
+
+    def close(self) -> None:
+        """Close the window if it is open."""
+        if self._screen is not None:
+            self._pygame.display.quit()
+            self._pygame.quit()
+            self._screen = None
