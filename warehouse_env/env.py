@@ -56,9 +56,11 @@ def _static_action_masks(world: Warehouse) -> list[np.ndarray]:
 
 def _check_action(agent: str, action) -> int:
     """Return ``action`` as an int in 0..3, or raise a clear error (slow path)."""
-    if isinstance(action, np.ndarray) and action.shape == () or isinstance(action, np.integer):
-        if np.issubdtype(np.asarray(action).dtype, np.integer):
-            action = int(action)
+    if (
+        isinstance(action, np.integer)
+        or isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer)
+    ):
+        action = int(action)
     if action is None:
         raise ValueError(
             f"{agent} is still acting: None is only for robots whose termination or "
