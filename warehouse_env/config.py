@@ -90,6 +90,7 @@ class WarehouseConfig:
     def __post_init__(self):
         for name in ("rows", "cols", "max_cycles", "view_radius"):
             _check_int(name, getattr(self, name), minimum=1)
+            object.__setattr__(self, name, int(getattr(self, name)))
         for name in ("reward_move", "reward_blocked", "reward_delivered", "reward_closer"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -148,6 +149,7 @@ class WarehouseConfig:
         Delivery points come from the map's lower-case letters or from
         ``goals=[(row, col), ...]`` in robot order (not both).
         """
+        check_fields(fields)
         parsed = parse_ascii(text)
         for name in ("rows", "cols", "obstacles", "spawns"):
             if name in fields:
@@ -170,6 +172,10 @@ class WarehouseConfig:
         cls, rows: int, cols: int, n_robots: int, density: float = 0.1, *, seed: int, **fields
     ) -> WarehouseConfig:
         """A random solvable map (every robot can reach its delivery point)."""
+        check_fields(fields)
+        for name in ("obstacles", "spawns", "goals"):
+            if name in fields:
+                raise TypeError(f"random draws {name}; do not pass {name}=")
         _check_int("rows", rows, minimum=1)
         _check_int("cols", cols, minimum=1)
         _check_int("n_robots", n_robots, minimum=1)
@@ -221,6 +227,13 @@ class WarehouseConfig:
                         f"two robots cannot share a {name[:-1]}"
                     )
                 seen[cell] = k
+        cells = self.rows * self.cols
+        if self.random_maps is not None and 2 * self.n_robots > cells:
+            raise ValueError(
+                f"random_maps draws {2 * self.n_robots} distinct spawn and delivery cells for "
+                f"{self.n_robots} robots but the {self.rows}x{self.cols} grid has {cells}; "
+                "use a bigger grid or fewer robots"
+            )
         labels = connected_components(self.obstacle_mask())
         for k, (spawn, goal) in enumerate(zip(self.spawns, self.goals)):
             if spawn == goal:
@@ -239,14 +252,31 @@ def paper_case(k: int, **fields) -> WarehouseConfig:
     corners without obstacles. Case 1 has robot A only; cases 2 and 3 robots A
     and B; cases 4 and 5 all four. Keyword fields override the preset.
     """
+    check_fields(fields)
     robots = {1: 1, 2: 2, 3: 2, 4: 4, 5: 4}
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or int(k) not in robots:
         raise ValueError(f"unknown paper case {k!r}: the report has cases 1, 2, 3, 4 and 5")
     n = robots[int(k)]
-    obstacles = () if int(k) == 4 else _PAPER.obstacles
-    return WarehouseConfig(
-        obstacles=obstacles, spawns=_PAPER.spawns[:n], goals=PAPER_GOALS[:n], **fields
-    )
+    preset = {
+        "obstacles": () if int(k) == 4 else _PAPER.obstacles,
+        "spawns": _PAPER.spawns[:n],
+        "goals": PAPER_GOALS[:n],
+    }
+    return WarehouseConfig(**{**preset, **fields})
+
+
+FIELD_NAMES = frozenset(f.name for f in dataclasses.fields(WarehouseConfig))
+"""The names of the ``WarehouseConfig`` fields: the options every factory accepts."""
+
+
+def check_fields(fields: dict) -> None:
+    """Raise a ``TypeError`` naming the keys of ``fields`` that are not config fields."""
+    unknown = sorted(set(fields) - FIELD_NAMES)
+    if unknown:
+        raise TypeError(
+            f"unknown warehouse option(s) {unknown}; the options are the WarehouseConfig "
+            f"fields: {', '.join(sorted(FIELD_NAMES))}"
+        )
 
 
 def _check_int(name: str, value, *, minimum: int) -> None:

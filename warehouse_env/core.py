@@ -130,8 +130,23 @@ class Warehouse:
         self.padded = np.full(
             (self.rows + 2 * self.pad, self.cols + 2 * self.pad), OBSTACLE, dtype=np.int8
         )
-        self.grid = self.padded[self.pad : self.pad + self.rows, self.pad : self.pad + self.cols]
+        self.grid = self._grid_view()
         self.set_map(obstacles, spawns, goals)
+
+    def _grid_view(self) -> np.ndarray:
+        """``grid`` as a view into ``padded``, so that one write updates both."""
+        return self.padded[self.pad : self.pad + self.rows, self.pad : self.pad + self.cols]
+
+    def __getstate__(self) -> dict:
+        """Pickle and deepcopy state; ``grid`` is left out (copying would cut it loose from ``padded``)."""
+        state = self.__dict__.copy()
+        del state["grid"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled or copied world, with ``grid`` a view into ``padded`` again."""
+        self.__dict__.update(state)
+        self.grid = self._grid_view()
 
     def set_map(self, obstacles: np.ndarray, spawns: Sequence[Cell], goals: Sequence[Cell]):
         """Replace the map (same size and robot count); takes effect at :meth:`reset`."""

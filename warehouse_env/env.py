@@ -11,12 +11,10 @@ from gymnasium.utils import seeding
 from pettingzoo import AECEnv, ParallelEnv
 
 from warehouse_env import render as rendering
-from warehouse_env.config import WarehouseConfig
+from warehouse_env.config import WarehouseConfig, check_fields
 from warehouse_env.core import DELIVERED, DELTAS, N_ACTIONS, Warehouse
 from warehouse_env.layouts import random_map
 from warehouse_env.observations import make_encoder
-
-_FIELDS = frozenset(f.name for f in dataclasses.fields(WarehouseConfig))
 
 
 def make_config(config: WarehouseConfig | None, render_mode: str | None, fields: dict) -> WarehouseConfig:
@@ -28,12 +26,7 @@ def make_config(config: WarehouseConfig | None, render_mode: str | None, fields:
             "config must be a WarehouseConfig (for example warehouse_env.paper_case(5) or "
             f"WarehouseConfig.from_ascii(...)), got {type(config).__name__}"
         )
-    unknown = sorted(set(fields) - _FIELDS)
-    if unknown:
-        raise TypeError(
-            f"unknown warehouse option(s) {unknown}; the options are the WarehouseConfig "
-            f"fields: {', '.join(sorted(_FIELDS))}"
-        )
+    check_fields(fields)
     if render_mode is not None:
         fields = {**fields, "render_mode": render_mode}
     return dataclasses.replace(config, **fields) if fields else config
@@ -393,7 +386,8 @@ class WarehouseParallelEnv(_WarehouseBase, ParallelEnv):
     ``step(actions)`` applies the live robots' actions one at a time in turn
     order (robot_0 first), exactly as the AEC env does, so both forms give the
     same trajectory for the same actions. Robots whose episode ends in a cycle
-    appear in that step's dicts, then leave ``agents``. Arguments as for
+    appear in that step's dicts, then leave ``agents``; actions given for them
+    later are ignored (TorchRL sends one for every robot). Arguments as for
     :class:`WarehouseEnv`.
     """
 
@@ -417,10 +411,11 @@ class WarehouseParallelEnv(_WarehouseBase, ParallelEnv):
             return {}, {}, {}, {}, {}
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict {{agent: int}}, got {type(actions).__name__}")
-        extra = set(actions) - set(agents)
-        if extra:
+        unknown = actions.keys() - self._index.keys()
+        if unknown:
             raise ValueError(
-                f"actions given for {sorted(extra)}, which are not in env.agents {agents}"
+                f"actions given for {sorted(unknown)}, which are not robots of this env "
+                f"(possible_agents: {self.possible_agents})"
             )
         checked = []
         for agent in agents:
