@@ -38,6 +38,7 @@ from pettingzoo import AECEnv
 
 import warehouse_env
 from warehouse_env import WarehouseConfig, paper_case
+from warehouse_env.observations import make_encoder
 
 if str(Path(__file__).resolve().parent) not in sys.path:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -50,7 +51,7 @@ DENSITY = 0.1
 """Obstacle density of our random 32x32 and 64x64 maps."""
 N_ACTIONS = 4
 
-OURS = ("env", "raw_env", "parallel", "floor")
+OURS = ("env", "raw_env", "parallel", "floor", "core-floor")
 PEERS = {
     "pogema": {
         "requirements": ["pogema==1.4.0", "pettingzoo"],
@@ -164,6 +165,39 @@ class DoNothingAEC(AECEnv):
         self.agent_selection = self.agents[0]
 
 
+class CoreFloorAEC(DoNothingAEC):
+    """The do-nothing floor plus the work no adapter over our core can avoid.
+
+    Each step applies the acting robot's move with ``Warehouse.move`` (a robot
+    already done stays put) and each ``observe`` runs our observation encoder;
+    the episode still ends only at ``max_cycles``. ``raw_env`` over this floor
+    is the cost of the AEC adapter itself: its bookkeeping and safety checks.
+    """
+
+    metadata = {"name": "core_floor_v0", "render_modes": []}
+
+    def __init__(self, config: WarehouseConfig):
+        super().__init__(config)
+        model = warehouse_env.raw_env(config)
+        self._world = model.world
+        self._encode = make_encoder(config.observation, self._world, config.view_radius)
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+
+    def observe(self, agent: str):
+        return self._encode(self._index[agent])
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
+        super().reset(seed, options)
+        self._world.reset()
+
+    def step(self, action) -> None:
+        if action is not None:
+            i = self._index[self.agent_selection]
+            if not self._world.done[i]:
+                self._world.move(i, action)
+        super().step(action)
+
+
 def aec_steps(env: AECEnv, actions: list[int], seed: int, chunk: int = 256):
     """Endless driver of the AEC loop: ``agent_iter``/``last``/``step``, None for finished agents.
 
@@ -209,7 +243,8 @@ def driver(column: str, config: WarehouseConfig, seed: int = 12345):
     if column == "parallel":
         env = warehouse_env.parallel_env(config)
         return parallel_steps(env, action_rows(seed, N_ACTIONS, config.n_robots), seed)
-    make = {"env": warehouse_env.env, "raw_env": warehouse_env.raw_env, "floor": DoNothingAEC}
+    make = {"env": warehouse_env.env, "raw_env": warehouse_env.raw_env, "floor": DoNothingAEC,
+            "core-floor": CoreFloorAEC}
     if column not in make:
         raise ValueError(f"unknown column {column!r}: choose one of {', '.join(OURS)}")
     return aec_steps(make[column](config), random_actions(seed, N_ACTIONS), seed)
@@ -333,6 +368,8 @@ def goals(table: dict) -> list[dict]:
     ]
     for case in table:
         checks.append((f"raw_env / floor at {case}", ratio(rate(case, "raw_env"), rate(case, "floor")), ">=", 0.7))
+        checks.append((f"raw_env / core-floor at {case}", ratio(rate(case, "raw_env"), rate(case, "core-floor")),
+                       ">=", 0.7))
     checks.append(("env() cost per agent-step 64x64x64 / 10x10x4",
                    ratio(rate("10x10x4", "env"), rate("64x64x64", "env")), "<=", 1.5))
     out = []
@@ -373,12 +410,13 @@ def report(table: dict, checks: list[dict], all_cases: list[Case], settings: dic
         cells = table[case]
         lines.append(case.ljust(10) + "".join(
             (f"{cells[c]['median']:,.0f}" if c in cells else "-").rjust(width) for c in COLUMNS))
-    lines += ["", "ratio to the do-nothing floor (same loop)"]
-    lines.append("config".ljust(10) + "".join(c.rjust(width) for c in OURS[:3]))
+    lines += ["", "ratio to the do-nothing floor and to the core floor (same loop)"]
+    pairs = [(c, f) for f in ("floor", "core-floor") for c in OURS[:3]]
+    lines.append("config".ljust(10) + "".join(f"{c}/{f}".rjust(width) for c, f in pairs))
     for case in table:
-        floor = table[case]["floor"]["median"]
-        lines.append(case.ljust(10) + "".join(f"{table[case][c]['median'] / floor:.2f}x".rjust(width)
-                                              for c in OURS[:3]))
+        cells = table[case]
+        lines.append(case.ljust(10) + "".join(
+            f"{cells[c]['median'] / cells[f]['median']:.2f}x".rjust(width) for c, f in pairs))
     lines += ["", "goals"]
     for g in checks:
         value = "-" if g["value"] is None else f"{g['value']:.2f}x"

@@ -296,6 +296,7 @@ class WarehouseEnv(_WarehouseBase, AECEnv):
         super().__init__()
         self._setup(config, render_mode, fields)
         self.agents = []
+        self._ending: list[str] = []
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> None:
         self._reset_world(seed)
@@ -315,27 +316,32 @@ class WarehouseEnv(_WarehouseBase, AECEnv):
             self.render()
 
     def step(self, action) -> None:
-        if not self._started:
-            raise RuntimeError("call reset() before step()")
         if self._ending:
             self._finished_step(action)
             return
-        agent = self.agent_selection
         if not self.agents:
-            raise RuntimeError("the episode is over (env.agents is empty): call reset()")
+            raise RuntimeError(
+                "the episode is over (env.agents is empty): call reset()"
+                if self._started
+                else "call reset() before step()"
+            )
+        agent = self.agent_selection
         if action.__class__ is not int or not 0 <= action < N_ACTIONS:
             action = _check_action(agent, action)
+        rewards = self.rewards
         last = self._last_rewarded
         if last is not None:
-            self.rewards[last] = 0.0
+            rewards[last] = 0.0
         i = self._index[agent]
         reward = 0.0 if self.world.done[i] else self._move(i, action, self.infos[agent])
-        self.rewards[agent] = reward
+        rewards[agent] = reward
         self._cumulative_rewards[agent] = reward
         self._last_rewarded = agent
-        self._turn += 1
-        if self._turn < len(self._order):
-            self.agent_selection = self._order[self._turn]
+        turn = self._turn + 1
+        order = self._order
+        if turn < len(order):
+            self._turn = turn
+            self.agent_selection = order[turn]
         else:
             self._end_cycle()
         if self.render_mode == "human":
