@@ -1,0 +1,159 @@
+"""``warehouse-rl plan``: the best achievable return on a map, its plan, and a rendering of it.
+
+Prints the optimum (proven, or labelled as not proven when the node budget
+runs out), each robot's return, the sum-of-shortest-paths bound and the
+prioritised plan beside it, the env's replay of the plan, and the plan itself:
+an ASCII grid per cycle, or an animated GIF with --gif.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+from warehouse_env import WarehouseConfig, paper_case
+from warehouse_env.config import FINISHED_MODES
+from warehouse_env.core import ACTION_NAMES
+from warehouse_env.env import WarehouseEnv
+from warehouse_env.planning import Plan, feasible_plan, optimal_plan, replay, upper_bound
+
+GIF_FRAME_MS = 250
+"""Display time of one cycle in a ``--gif`` animation."""
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "plan",
+        help="the optimal plan of a map and its return (exact A* search)",
+        description=__doc__.split("\n\n")[1].replace("\n", " "),
+    )
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--case", type=int, choices=range(1, 6), metavar="K", help="the report's case K (1..5)")
+    source.add_argument(
+        "--map", type=Path, metavar="FILE",
+        help="an ASCII map file ('.' free, '#' obstacle, 'A'.. spawns, 'a'.. delivery points)",
+    )
+    parser.add_argument(
+        "--goals", metavar="R,C;R,C...",
+        help="delivery points in robot order, for a map without lower-case letters, e.g. '9,9;9,0'",
+    )
+    parser.add_argument("--finished", choices=FINISHED_MODES, help="what a robot does once delivered")
+    parser.add_argument("--max-cycles", type=int, metavar="N", help="truncate episodes after N cycles")
+    parser.add_argument(
+        "--max-nodes", type=int, metavar="N",
+        help="node budget of the exact search (default: warehouse_env.planning.DEFAULT_MAX_NODES)",
+    )
+    parser.add_argument("--gif", type=Path, metavar="PATH", help="write the plan as an animated GIF (needs Pillow)")
+    parser.add_argument("--no-frames", action="store_true", help="do not print the ASCII grid of every cycle")
+    parser.set_defaults(func=run)
+
+
+def parse_goals(text: str) -> list[tuple[int, int]]:
+    """``"9,9;9,0"`` -> ``[(9, 9), (9, 0)]``."""
+    goals = []
+    for part in text.split(";"):
+        pieces = part.split(",")
+        if len(pieces) != 2 or not all(p.strip().lstrip("-").isdigit() for p in pieces):
+            raise ValueError(f"--goals: {part!r} is not a 'row,col' pair; write e.g. --goals '9,9;9,0'")
+        goals.append((int(pieces[0]), int(pieces[1])))
+    return goals
+
+
+def load_config(args: argparse.Namespace) -> tuple[WarehouseConfig, str]:
+    """The config the arguments describe, and a name for it."""
+    fields = {}
+    if args.finished is not None:
+        fields["finished"] = args.finished
+    if args.max_cycles is not None:
+        fields["max_cycles"] = args.max_cycles
+    if args.case is not None:
+        if args.goals is not None:
+            raise ValueError("--goals goes with --map; a paper case has its own delivery points")
+        return paper_case(args.case, **fields), f"paper case {args.case}"
+    if args.goals is not None:
+        fields["goals"] = parse_goals(args.goals)
+    return WarehouseConfig.from_ascii(args.map.read_text(), **fields), str(args.map)
+
+
+def describe(plan: Plan) -> str:
+    """How far a plan's return can be trusted, in words."""
+    if plan.optimal:
+        return "proven optimal"
+    if plan.kind == "budget-exhausted":
+        return f"NOT proven optimal: the node budget ran out; the optimum is at most {plan.bound:.2f}"
+    return plan.kind
+
+
+def run(args: argparse.Namespace) -> int:
+    config, name = load_config(args)
+    config = dataclasses.replace(config, render_mode=None)
+    print(
+        f"map: {name} ({config.rows}x{config.cols}, {config.n_robots} robot{'s' * (config.n_robots != 1)}, "
+        f"finished={config.finished}, max_cycles={config.max_cycles})"
+    )
+    start = time.perf_counter()
+    plan = optimal_plan(config, max_nodes=args.max_nodes)
+    seconds = time.perf_counter() - start
+    label = "optimum" if plan.optimal else "best plan found"
+    print(f"{label}: {plan.total_return:.2f} ({describe(plan)}; {plan.nodes} nodes, {seconds:.2f} s)")
+    for agent, value in plan.returns.items():
+        state = "delivers" if plan.delivered[agent] else "does not deliver"
+        print(f"  {agent}: {value:.2f} ({state}, {plan.collisions[agent]} collisions)")
+    print(f"bound (sum of single-robot shortest paths): {upper_bound(config).total_return:.2f}")
+    if plan.kind == "budget-exhausted":
+        print("feasible plan (prioritised planning): the plan above")
+    else:
+        try:
+            print(f"feasible plan (prioritised planning): {feasible_plan(config).total_return:.2f}")
+        except ValueError as err:
+            print(f"feasible plan (prioritised planning): none ({err})")
+    ascii_env = WarehouseEnv(config, render_mode="ansi")
+    metrics = replay(ascii_env, plan, record=not args.no_frames)
+    collisions = sum(metrics["collisions"].values())
+    delivered = sum(metrics["delivered"].values())
+    print(
+        f"replay through the env: return {metrics['total_return']:.2f}, {collisions} collisions, "
+        f"{delivered}/{config.n_robots} delivered, {metrics['cycles']} cycles"
+    )
+    if not plan.success and plan.optimal:
+        print(
+            f"no plan delivers every robot within max_cycles={config.max_cycles}: "
+            "the best plan leaves some robots undelivered until truncation"
+        )
+    elif not plan.success:
+        print("the best plan found leaves some robots undelivered (not proven that they cannot deliver)")
+    if not args.no_frames:
+        moves = [""] + [", ".join(f"{agent} {ACTION_NAMES[a]}" for agent, a in cycle) for cycle in by_cycle(plan)]
+        for cycle, (frame, moved) in enumerate(zip(metrics["frames"], moves)):
+            print(f"cycle {cycle}{': ' + moved if moved else ' (start)'}\n{frame}")
+    if args.gif is not None:
+        write_gif(config, plan, args.gif)
+        print(f"wrote {args.gif}")
+    return 0
+
+
+def by_cycle(plan: Plan) -> list[list[tuple[str, int]]]:
+    """The plan's ``(agent, action)`` pairs, one list per cycle."""
+    turn = {agent: k for k, agent in enumerate(plan.returns)}
+    cycles: list[list[tuple[str, int]]] = []
+    for agent, action in zip(plan.agents, plan.actions):
+        if not cycles or turn[agent] <= turn[cycles[-1][-1][0]]:
+            cycles.append([])
+        cycles[-1].append((agent, action))
+    return cycles
+
+
+def write_gif(config: WarehouseConfig, plan: Plan, path: Path) -> None:
+    """The plan as an animated GIF, one frame per cycle (Pillow, imported here)."""
+    try:
+        from PIL import Image
+    except ImportError:
+        raise ValueError(
+            'writing a GIF needs Pillow: pip install "warehouse-env[train]" (matplotlib brings it) or pillow'
+        ) from None
+    frames = replay(WarehouseEnv(config, render_mode="rgb_array"), plan, record=True)["frames"]
+    images = [Image.fromarray(frame) for frame in frames]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=GIF_FRAME_MS, loop=0)
