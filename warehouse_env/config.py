@@ -136,12 +136,6 @@ class WarehouseConfig:
             mask[r, c] = True
         return mask
 
-    def with_map(self, rows: int, cols: int, obstacles, spawns, goals) -> WarehouseConfig:
-        """This config on another map (every other field kept)."""
-        return dataclasses.replace(
-            self, rows=rows, cols=cols, obstacles=obstacles, spawns=spawns, goals=goals
-        )
-
     @classmethod
     def from_ascii(cls, text: str, **fields) -> WarehouseConfig:
         """Build a config from an ASCII map (legend in ``warehouse_env.layouts``).

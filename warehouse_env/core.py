@@ -178,10 +178,6 @@ class Warehouse:
         self.collisions = [0] * self.n_robots
         self.returns = [0.0] * self.n_robots
 
-    def occupant(self, cell: Cell) -> int:
-        """Index of the robot on ``cell``, -1 if free, -2 if an obstacle."""
-        return self._cells[cell[0] * self.cols + cell[1]]
-
     def move(self, i: int, action: int) -> tuple[int, float]:
         """Apply robot ``i``'s action; return ``(outcome, reward)``.
 
@@ -231,12 +227,8 @@ class Warehouse:
         codes = np.where(cells == _FREE, 0, cells + 1)
         return np.where(cells == _WALL, self.n_robots + 1, codes).astype(np.int16)
 
-    def snapshot(self) -> tuple:
-        """Hashable state of the robots: positions and done flags."""
-        return tuple(self.positions), tuple(self.done)
-
     def restore(self, snapshot: tuple) -> None:
-        """Set the robots to a :meth:`snapshot` (counters are left as they are)."""
+        """Set the robots to ``(positions, done)``, tuples per robot (counters are left as they are)."""
         positions, done = snapshot
         self.grid[:] = self._base_grid
         cells = list(self._base_cells)
