@@ -7,6 +7,8 @@ episode exactly as it was, so the same env can go on with a valid action.
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 import pytest
 
@@ -46,7 +48,7 @@ CONFIG_ERRORS = [
      ValueError, r"off the 2x3 grid"),
     ("two robots on one spawn",
      lambda: WarehouseConfig(rows=2, cols=3, obstacles=[], spawns=[(0, 0), (0, 0)], goals=[(1, 1), (1, 2)]),
-     ValueError, r"spawns\[0\] and spawns\[1\] are both \(0, 0\)"),
+     ValueError, r"spawns\[0\] and spawns\[1\] are both \(0, 0\): two robots cannot share a spawn; give each robot its own"),
     ("two robots on one delivery point",
      lambda: WarehouseConfig.from_ascii("A B .", goals=[(0, 2), (0, 2)]),
      ValueError, r"goals\[0\] and goals\[1\] are both \(0, 2\)"),
@@ -78,7 +80,8 @@ CONFIG_ERRORS = [
     ("unknown finished option", lambda: WarehouseConfig(finished="vanish"),
      ValueError, r"unknown finished 'vanish': choose one of 'park', 'remove'"),
     ("unknown render mode", lambda: WarehouseConfig(render_mode="svg"), ValueError, r"unknown render_mode 'svg'"),
-    ("unknown field name", lambda: WarehouseConfig(max_steps=10), TypeError, r"unexpected keyword argument 'max_steps'"),
+    ("unknown field name", lambda: WarehouseConfig(max_steps=10),
+     TypeError, r"unknown warehouse option\(s\) \['max_steps'\]; the options are the WarehouseConfig fields: .*max_cycles"),
     ("unknown field in from_ascii", lambda: WarehouseConfig.from_ascii(MAP, max_steps=10),
      TypeError, r"unknown warehouse option\(s\) \['max_steps'\]; the options are the WarehouseConfig fields: "),
     ("unknown field in paper_case", lambda: paper_case(2, max_step=10), TypeError, r"unknown warehouse option\(s\) \['max_step'\]"),
@@ -112,7 +115,14 @@ CONFIG_ERRORS = [
      TypeError, r"coordinates must be ints"),
     ("random map too small", lambda: WarehouseConfig.random(2, 2, 3, seed=0), ValueError, r"3 robots need 6 distinct"),
     ("random map bad density", lambda: WarehouseConfig.random(5, 5, 2, 1.5, seed=0),
-     ValueError, r"obstacle density must be in \[0, 1\)"),
+     ValueError, r"density must be an obstacle density in \[0, 0.9\], got 1.5"),
+    ("random map density not a number", lambda: WarehouseConfig.random(5, 5, 2, "dense", seed=0),
+     ValueError, r"density must be an obstacle density in \[0, 0.9\], got 'dense'"),
+    ("obstacle listed twice",
+     lambda: WarehouseConfig(rows=2, cols=3, obstacles=[(1, 1), (0, 1), (1, 1)], spawns=[(0, 0)], goals=[(1, 2)]),
+     ValueError, r"obstacles lists \(1, 1\) twice; list each obstacle cell once"),
+    ("new size with the default map", lambda: WarehouseConfig(rows=5, cols=5),
+     ValueError, r"obstacles\[1\] = \(4, 9\) is off the 5x5 grid .*WarehouseConfig.from_ascii or WarehouseConfig.random"),
 ]
 
 
@@ -227,6 +237,27 @@ def test_non_none_action_for_a_finished_robot():
     assert env.agents == ["robot_1"]
 
 
+@pytest.mark.parametrize("form", ["aec", "parallel"])
+def test_none_for_a_delivered_robot_with_fixed_agents(form):
+    config = WarehouseConfig.from_ascii("A a .\n. B b", fixed_agents=True)
+    message = r"robot_0 has delivered and, with fixed_agents=True, stays in agents as a no-op .* not None"
+    if form == "aec":
+        env = warehouse_env.env(config)
+        env.reset(seed=0)
+        env.step(0)  # robot_0 delivers
+        env.step(2)  # robot_1 is blocked by the wall
+        with pytest.raises(ValueError, match=message):
+            env.step(None)
+        env.step(1)  # any int goes, and is ignored
+        assert env.infos["robot_0"]["position"] == (0, 1)
+    else:
+        env = warehouse_env.parallel_env(config)
+        env.reset(seed=0)
+        env.step({"robot_0": 0, "robot_1": 2})
+        with pytest.raises(ValueError, match=message):
+            env.step({"robot_0": None, "robot_1": 2})
+
+
 def test_non_none_action_for_a_truncated_robot():
     env = warehouse_env.env(WarehouseConfig.from_ascii(MAP, max_cycles=1))
     env.reset(seed=0)
@@ -236,10 +267,10 @@ def test_non_none_action_for_a_truncated_robot():
         env.step(3)
 
 
-@pytest.mark.parametrize("call", ["step", "observe", "state", "render"])
+@pytest.mark.parametrize("call", ["step", "observe", "state", "render", "episode_summary"])
 def test_use_before_reset(call):
     env = warehouse_env.env(paper_case(1), render_mode="ansi")
-    args = {"step": (0,), "observe": ("robot_0",), "state": (), "render": ()}[call]
+    args = {"step": (0,), "observe": ("robot_0",), "state": (), "render": (), "episode_summary": ()}[call]
     with pytest.raises(RuntimeError, match=rf"call reset\(\) before {call}\(\)"):
         getattr(env, call)(*args)
 
@@ -258,3 +289,28 @@ def test_aec_step_after_the_episode():
     assert env.agents == []
     with pytest.raises(RuntimeError, match=r"the episode is over \(env.agents is empty\): call reset\(\)"):
         env.step(0)
+
+
+@pytest.mark.parametrize("factory", [warehouse_env.env, warehouse_env.parallel_env])
+def test_human_rendering_without_pygame_fails_when_the_env_is_made(factory, monkeypatch, worlds_built):
+    monkeypatch.setitem(sys.modules, "pygame", None)  # what ``import pygame`` meets when it is not installed
+    with pytest.raises(ImportError, match=r'render_mode="human" needs pygame: pip install "warehouse-env\[render\]"'):
+        factory(paper_case(1), render_mode="human")
+    assert worlds_built == []
+    factory(paper_case(1), render_mode="rgb_array").reset(seed=0)  # the other modes need no pygame
+
+
+def test_parallel_step_after_the_episode_returns_empty_dicts():
+    env = warehouse_env.parallel_env(WarehouseConfig.from_ascii("A a"))
+    env.reset(seed=0)
+    env.step({"robot_0": 0})
+    assert env.agents == []
+    assert env.step({"robot_0": 0}) == ({}, {}, {}, {}, {})
+
+
+@pytest.mark.parametrize("call", ["observe", "observation_space", "action_space"])
+def test_an_unknown_robot_name_lists_the_robots(call):
+    env = warehouse_env.env(paper_case(2))
+    env.reset(seed=0)
+    with pytest.raises(KeyError, match=r"'agent_0' is not a robot of this env: the robots are robot_0, robot_1"):
+        getattr(env, call)("agent_0")

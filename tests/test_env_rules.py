@@ -17,7 +17,7 @@ import pytest
 
 import warehouse_env
 from warehouse_env import WarehouseConfig, paper_case
-from warehouse_env.core import DELTAS, shortest_distances
+from warehouse_env.core import BLOCKED, DELTAS, Warehouse, open_moves, shortest_distances
 from warehouse_env.render import CELL_PIXELS
 
 RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
@@ -518,6 +518,88 @@ def test_random_maps_are_drawn_per_reset_reproducibly():
         for i, goal in enumerate(goals):
             spawn = tuple(int(x) for x in np.argwhere(state == i + 1)[0])
             assert shortest_distances(obstacles, goal)[spawn] > 0
+
+
+# --- edge cases ---------------------------------------------------------------------------------
+
+def _mask_from_state(state: np.ndarray, cell) -> list[int]:
+    """The moves from ``cell`` that stay on the grid and off the obstacles of ``state()``."""
+    rows, cols = state.shape
+    obstacle = state.max()  # n_robots + 1 marks obstacles (every map below has some)
+    mask = []
+    for dr, dc in DELTAS:
+        r, c = cell[0] + dr, cell[1] + dc
+        mask.append(int(0 <= r < rows and 0 <= c < cols and state[r, c] != obstacle))
+    return mask
+
+
+def test_action_masks_follow_the_map_drawn_at_each_reset():
+    env = warehouse_env.env(paper_case(5), random_maps=0.3, action_mask=True)
+    for seed in (0, 1, None, None):
+        env.reset(seed=seed)
+        state = env.state()
+        for _ in range(8):  # one cycle in, two robots per cycle move
+            agent = env.agent_selection
+            info = env.infos[agent]
+            assert info["action_mask"].tolist() == _mask_from_state(state, info["position"]), (seed, agent)
+            env.step(int(np.flatnonzero(info["action_mask"])[0]))
+            state = env.state()
+
+
+def test_action_mask_agrees_with_the_core_move_on_every_cell():
+    """A move the mask allows is never blocked by the map; a move it forbids always is."""
+    obstacles = WarehouseConfig.from_ascii("A . # . .\n# . . . #\n. . # a .").obstacle_mask()
+    masks = open_moves(obstacles)
+    assert masks.dtype == np.int8 and masks.shape == (3, 5, 4)
+    for r, c in zip(*np.nonzero(~obstacles)):
+        goal = (2, 3) if (r, c) != (2, 3) else (0, 0)
+        for action in range(4):
+            world = Warehouse(obstacles, [(int(r), int(c))], [goal])
+            world.reset()
+            outcome, _ = world.move(0, action)
+            assert masks[r, c, action] == (outcome != BLOCKED), ((r, c), action)
+
+
+def test_a_one_row_corridor_with_a_view_wider_than_the_grid():
+    env = make("A . . a", observation="local", view_radius=5)
+    blocked, robots, goal = env.observe("robot_0")
+    assert blocked.shape == (11, 11)
+    expected = np.ones((11, 11), dtype=np.float32)
+    expected[5, 5:9] = 0.0  # the corridor's 4 cells, the robot at the centre
+    np.testing.assert_array_equal(blocked, expected)
+    assert not robots.any() and goal[5, 8] == 1.0 and goal.sum() == 1.0
+    log = play(env, [RIGHT, RIGHT, RIGHT])
+    assert [r for _, r in log] == pytest.approx([-0.1, -0.1, 10.0])
+    assert env.agents == [] and env.episode_summary()["makespan"] == 3
+
+
+def test_one_cycle_episode_truncates_every_robot():
+    env = warehouse_env.env(paper_case(5), max_cycles=1)
+    env.reset(seed=0)
+    ends = {}
+    for agent in env.agent_iter():
+        _, _, terminated, truncated, info = env.last()
+        if terminated or truncated:
+            ends[agent] = (terminated, truncated, info["episode"]["cycles"])
+            env.step(None)
+        else:
+            env.step(DOWN if agent in ("robot_0", "robot_1") else UP)
+    assert ends == dict.fromkeys(env.possible_agents, (False, True, 1))
+
+
+def test_removed_robots_with_fixed_agents():
+    """finished="remove" with fixed_agents=True: the robot leaves the grid but stays in agents as a no-op."""
+    env = make(". A a . B\n. . . . b", finished="remove", fixed_agents=True)
+    play(env, [RIGHT, LEFT])  # robot_0 delivers at (0, 2) and leaves the grid; robot_1 moves to (0, 3)
+    assert env.agents == ["robot_0", "robot_1"] and cells(env) == [None, (0, 3)]
+    assert env.observe("robot_0").tolist() == [[0, 0, 1, 2, 0], [0, 0, 0, 0, 0]]  # itself on its delivery point
+    log = play(env, [UP, LEFT])  # robot_0's action is ignored; robot_1 walks through the freed cell
+    assert log == [("robot_0", 0.0), ("robot_1", pytest.approx(-0.1))]
+    assert cells(env) == [None, (0, 2)] and env.infos["robot_0"]["moves"] == 1
+    play(env, [RIGHT, DOWN, RIGHT, RIGHT, RIGHT, RIGHT])  # robot_1: (1, 2), (1, 3), (1, 4) = b
+    assert env.agents == []
+    summary = env.episode_summary()
+    assert summary["success"] and summary["moves"] == {"robot_0": 1, "robot_1": 5}
 
 
 # --- the docstring and docs/environment.md must not drift ----------------------------------------

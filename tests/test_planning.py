@@ -116,6 +116,26 @@ def test_exact_equals_brute_force_under_other_rules(fields):
         assert feasible_plan(config).total_return <= plan.total_return + 1e-9
 
 
+EDGE_CASES = {
+    "one robot in a corridor": WarehouseConfig.from_ascii("A . . a", max_cycles=8),
+    "a column too long for the horizon": WarehouseConfig.from_ascii("A\n.\n.\na", max_cycles=2),
+    "one cycle, delivered": WarehouseConfig.from_ascii("A a", max_cycles=1),
+    "one cycle, four robots": paper_case(5, max_cycles=1),
+    "removed and fixed agents": WarehouseConfig.from_ascii(
+        ". A a . B\n. . . . b", finished="remove", fixed_agents=True, max_cycles=6
+    ),
+    "parked in the way, fixed agents": WarehouseConfig.from_ascii("A a . b B", fixed_agents=True, max_cycles=4),
+}
+
+
+@pytest.mark.parametrize("config", list(EDGE_CASES.values()), ids=list(EDGE_CASES))
+def test_every_planner_on_edge_cases(config):
+    plan = optimal_plan(config)
+    assert plan.optimal and plan.total_return == pytest.approx(brute_force(config), abs=1e-9)
+    assert replayed(config, plan)["total_return"] == pytest.approx(plan.total_return, abs=1e-9)
+    assert feasible_plan(config).total_return <= plan.total_return + 1e-9 <= upper_bound(config).total_return + 2e-9
+
+
 def test_no_random_plan_beats_the_optimum():
     config = WarehouseConfig.random(5, 5, 3, 0.2, seed=7, max_cycles=30)
     best = optimal_plan(config).total_return
@@ -242,6 +262,10 @@ def test_replay_refuses_plans_that_do_not_fit():
         replay(env, dataclasses.replace(plan, actions=plan.actions + (0,), agents=plan.agents + ("robot_0",)))
     with pytest.raises(TypeError, match="AEC env"):
         replay(warehouse_env.parallel_env(config), plan)
+    with pytest.raises(ValueError, match="turn order; replay a plan on an env made from the config it was planned for"):
+        replay(env, optimal_plan(paper_case(1)))
+    with pytest.raises(ValueError, match="upper bound .* no actions to replay"):
+        replay(env, upper_bound(config))
     with pytest.raises(ValueError, match="one robot per action"):
         dataclasses.replace(plan, agents=())
 

@@ -87,6 +87,11 @@ class WarehouseConfig:
     render_mode: RenderMode | None = None
     """``"ansi"``, ``"rgb_array"``, ``"human"`` (needs the ``render`` extra) or None."""
 
+    def __new__(cls, *args, **fields):
+        """Refuse unknown field names with the list of the fields (before the generated ``__init__``)."""
+        check_fields(fields)
+        return super().__new__(cls)
+
     def __post_init__(self):
         for name in ("rows", "cols", "max_cycles", "view_radius"):
             _check_int(name, getattr(self, name), minimum=1)
@@ -109,12 +114,7 @@ class WarehouseConfig:
                 f"(got observation={self.observation!r}); leave view_radius at 2 or use 'local'"
             )
         if self.random_maps is not None:
-            d = self.random_maps
-            if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0.0 <= d <= 0.9:
-                raise ValueError(
-                    f"random_maps must be None or an obstacle density in [0, 0.9], got {d!r}"
-                )
-            object.__setattr__(self, "random_maps", float(d))
+            object.__setattr__(self, "random_maps", _check_density("random_maps", self.random_maps, or_none=True))
         for name in ("obstacles", "spawns", "goals"):
             object.__setattr__(self, name, self._cells(name, getattr(self, name)))
         self._check_map()
@@ -143,7 +143,6 @@ class WarehouseConfig:
         Delivery points come from the map's lower-case letters or from
         ``goals=[(row, col), ...]`` in robot order (not both).
         """
-        check_fields(fields)
         parsed = parse_ascii(text)
         for name in ("rows", "cols", "obstacles", "spawns"):
             if name in fields:
@@ -165,14 +164,18 @@ class WarehouseConfig:
     def random(
         cls, rows: int, cols: int, n_robots: int, density: float = 0.1, *, seed: int, **fields
     ) -> WarehouseConfig:
-        """A random solvable map (every robot can reach its delivery point)."""
-        check_fields(fields)
+        """A random solvable map (every robot can reach its delivery point around the obstacles).
+
+        Each cell holds an obstacle with probability ``density`` (in [0, 0.9]);
+        ``seed`` fixes the draw (see :func:`warehouse_env.layouts.random_map`).
+        """
         for name in ("obstacles", "spawns", "goals"):
             if name in fields:
                 raise TypeError(f"random draws {name}; do not pass {name}=")
         _check_int("rows", rows, minimum=1)
         _check_int("cols", cols, minimum=1)
         _check_int("n_robots", n_robots, minimum=1)
+        density = _check_density("density", density)
         parsed = random_map(rows, cols, n_robots, density, np.random.default_rng(seed))
         return cls(
             rows=rows, cols=cols, obstacles=parsed.obstacles, spawns=parsed.spawns,
@@ -194,7 +197,9 @@ class WarehouseConfig:
             if not (0 <= r < self.rows and 0 <= c < self.cols):
                 raise ValueError(
                     f"{name}[{k}] = {(r, c)} is off the {self.rows}x{self.cols} grid "
-                    f"(rows 0..{self.rows - 1}, cols 0..{self.cols - 1})"
+                    f"(rows 0..{self.rows - 1}, cols 0..{self.cols - 1}); move it onto the grid "
+                    "(a new rows or cols needs its own obstacles, spawns and goals: "
+                    "WarehouseConfig.from_ascii or WarehouseConfig.random make all of them)"
                 )
             cells.append((r, c))
         return tuple(cells)
@@ -208,7 +213,8 @@ class WarehouseConfig:
             )
         obstacles = set(self.obstacles)
         if len(obstacles) != len(self.obstacles):
-            raise ValueError("obstacles lists a cell twice")
+            twice = next(cell for k, cell in enumerate(self.obstacles) if cell in self.obstacles[:k])
+            raise ValueError(f"obstacles lists {twice} twice; list each obstacle cell once")
         for name in ("spawns", "goals"):
             cells = getattr(self, name)
             seen: dict[Cell, int] = {}
@@ -218,7 +224,7 @@ class WarehouseConfig:
                 if cell in seen:
                     raise ValueError(
                         f"{name}[{seen[cell]}] and {name}[{k}] are both {cell}: "
-                        f"two robots cannot share a {name[:-1]}"
+                        f"two robots cannot share a {name[:-1]}; give each robot its own"
                     )
                 seen[cell] = k
         cells = self.rows * self.cols
@@ -246,7 +252,6 @@ def paper_case(k: int, **fields) -> WarehouseConfig:
     corners without obstacles. Case 1 has robot A only; cases 2 and 3 robots A
     and B; cases 4 and 5 all four. Keyword fields override the preset.
     """
-    check_fields(fields)
     robots = {1: 1, 2: 2, 3: 2, 4: 4, 5: 4}
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or int(k) not in robots:
         raise ValueError(f"unknown paper case {k!r}: the report has cases 1, 2, 3, 4 and 5")
@@ -278,6 +283,14 @@ def _check_int(name: str, value, *, minimum: int) -> None:
         raise TypeError(f"{name} must be an int, got {value!r}")
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
+
+
+def _check_density(name: str, value, *, or_none: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not 0 <= value <= 0.9:
+        raise ValueError(
+            f"{name} must be {'None or ' if or_none else ''}an obstacle density in [0, 0.9], got {value!r}"
+        )
+    return float(value)
 
 
 def _check_choice(name: str, value, choices: tuple[str, ...]) -> None:

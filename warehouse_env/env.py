@@ -11,8 +11,8 @@ from gymnasium.utils import seeding
 from pettingzoo import AECEnv, ParallelEnv
 
 from warehouse_env import render as rendering
-from warehouse_env.config import WarehouseConfig, check_fields
-from warehouse_env.core import DELIVERED, DELTAS, N_ACTIONS, Warehouse
+from warehouse_env.config import WarehouseConfig
+from warehouse_env.core import DELIVERED, N_ACTIONS, Warehouse, open_moves
 from warehouse_env.layouts import random_map
 from warehouse_env.observations import make_encoder
 
@@ -26,7 +26,6 @@ def make_config(config: WarehouseConfig | None, render_mode: str | None, fields:
             "config must be a WarehouseConfig (for example warehouse_env.paper_case(5) or "
             f"WarehouseConfig.from_ascii(...)), got {type(config).__name__}"
         )
-    check_fields(fields)
     if render_mode is not None:
         fields = {**fields, "render_mode": render_mode}
     return dataclasses.replace(config, **fields) if fields else config
@@ -34,26 +33,26 @@ def make_config(config: WarehouseConfig | None, render_mode: str | None, fields:
 
 def _static_action_masks(world: Warehouse) -> list[np.ndarray]:
     """Per flat cell, a read-only int8 mask of the moves not blocked by walls or obstacles."""
-    masks = []
-    for r in range(world.rows):
-        for c in range(world.cols):
-            mask = np.zeros(N_ACTIONS, dtype=np.int8)
-            for a, (dr, dc) in enumerate(DELTAS):
-                nr, nc = r + dr, c + dc
-                if 0 <= nr < world.rows and 0 <= nc < world.cols and not world.obstacles[nr, nc]:
-                    mask[a] = 1
-            mask.flags.writeable = False
-            masks.append(mask)
-    return masks
+    moves = open_moves(world.obstacles).reshape(world.rows * world.cols, N_ACTIONS)
+    moves.flags.writeable = False
+    return list(moves)
 
 
-def _check_action(agent: str, action) -> int:
-    """Return ``action`` as an int in 0..3, or raise a clear error (slow path)."""
+def _check_action(agent: str, action, delivered: bool) -> int:
+    """Return ``action`` as an int in 0..3, or raise a clear error (slow path).
+
+    ``delivered``: the robot has delivered but still acts (``fixed_agents=True``).
+    """
     if (
         isinstance(action, np.integer)
         or isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer)
     ):
         action = int(action)
+    if action is None and delivered:
+        raise ValueError(
+            f"{agent} has delivered and, with fixed_agents=True, stays in agents as a no-op until "
+            "the episode ends: give it any int action 0..3 (it is ignored), not None"
+        )
     if action is None:
         raise ValueError(
             f"{agent} is still acting: None is only for robots whose termination or "
@@ -85,6 +84,8 @@ class _WarehouseBase:
         config = make_config(config, render_mode, fields)
         self.config = config
         self.render_mode = config.render_mode
+        # Made first, so that a missing pygame fails before anything is built.
+        self._window = rendering.HumanWindow(self.metadata["render_fps"]) if self.render_mode == "human" else None
         self.max_cycles = config.max_cycles
         self.possible_agents = config.agents
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
@@ -104,21 +105,36 @@ class _WarehouseBase:
             0, config.n_robots + 1, (config.rows, config.cols), dtype=np.int16
         )
         self._masks = _static_action_masks(self.world) if config.action_mask else None
-        self._window = None
         self._started = False
         self.np_random, self._np_random_seed = seeding.np_random()
         self.cycle = 0
 
     def observation_space(self, agent: str) -> spaces.Space:
-        return self._observation_spaces[agent]
+        """The cached observation space of ``agent`` (the same ``Box`` for every robot)."""
+        try:
+            return self._observation_spaces[agent]
+        except KeyError:
+            raise self._unknown(agent) from None
 
     def action_space(self, agent: str) -> spaces.Space:
-        return self._action_spaces[agent]
+        """``Discrete(4)``: 0 right, 1 left, 2 up, 3 down."""
+        try:
+            return self._action_spaces[agent]
+        except KeyError:
+            raise self._unknown(agent) from None
 
     def observe(self, agent: str) -> np.ndarray:
+        """What ``agent`` sees now, in the configured observation mode (a fresh array)."""
         if not self._started:
             raise RuntimeError("call reset() before observe()")
-        return self._encoder(self._index[agent])
+        try:
+            i = self._index[agent]
+        except KeyError:
+            raise self._unknown(agent) from None
+        return self._encoder(i)
+
+    def _unknown(self, agent) -> KeyError:
+        return KeyError(f"{agent!r} is not a robot of this env: the robots are {', '.join(self.possible_agents)}")
 
     def state(self) -> np.ndarray:
         """Global state: int16 ``(rows, cols)``, 0 free, ``i + 1`` robot ``i``, ``n + 1`` obstacle."""
@@ -202,6 +218,8 @@ class _WarehouseBase:
         ``makespan`` is the cycle of the last delivery and ``sum_of_costs`` the
         total moves of all robots; both are None unless every robot delivered.
         """
+        if not self._started:
+            raise RuntimeError("call reset() before episode_summary()")
         world = self.world
         agents = self.possible_agents
         success = all(world.done)
@@ -231,15 +249,13 @@ class _WarehouseBase:
         frame = rendering.rgb_array(self.world)
         if self.render_mode == "rgb_array":
             return frame
-        if self._window is None:
-            self._window = rendering.HumanWindow(self.metadata["render_fps"])
         self._window.show(frame)
         return None
 
     def close(self) -> None:
+        """Close the ``"human"`` window if one is open (a later frame opens it again)."""
         if self._window is not None:
             self._window.close()
-            self._window = None
 
 
 class WarehouseEnv(_WarehouseBase, AECEnv):
@@ -299,6 +315,7 @@ class WarehouseEnv(_WarehouseBase, AECEnv):
         self._ending: list[str] = []
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> None:
+        """Start an episode: every robot on its spawn (a new map with ``random_maps``); ``options`` is unused."""
         self._reset_world(seed)
         agents = list(self.possible_agents)
         self.agents = agents
@@ -316,6 +333,7 @@ class WarehouseEnv(_WarehouseBase, AECEnv):
             self.render()
 
     def step(self, action) -> None:
+        """Apply the selected robot's action (None once it is terminated or truncated)."""
         if self._ending:
             self._finished_step(action)
             return
@@ -327,7 +345,7 @@ class WarehouseEnv(_WarehouseBase, AECEnv):
             )
         agent = self.agent_selection
         if action.__class__ is not int or not 0 <= action < N_ACTIONS:
-            action = _check_action(agent, action)
+            action = _check_action(agent, action, self.world.done[self._index[agent]])
         rewards = self.rewards
         last = self._last_rewarded
         if last is not None:
@@ -402,6 +420,7 @@ class WarehouseParallelEnv(_WarehouseBase, ParallelEnv):
         self.agents = []
 
     def reset(self, seed: int | None = None, options: dict | None = None):
+        """Start an episode; return ``(observations, infos)``. ``options`` is unused."""
         self._reset_world(seed)
         self.agents = list(self.possible_agents)
         self._infos = {a: self._new_info(i) for i, a in enumerate(self.agents)}
@@ -410,6 +429,7 @@ class WarehouseParallelEnv(_WarehouseBase, ParallelEnv):
         return {a: self.observe(a) for a in self.agents}, dict(self._infos)
 
     def step(self, actions: dict):
+        """One cycle: every live robot's action in turn order; return the five dicts of PettingZoo."""
         if not self._started:
             raise RuntimeError("call reset() before step()")
         agents = self.agents
@@ -431,7 +451,7 @@ class WarehouseParallelEnv(_WarehouseBase, ParallelEnv):
                 )
             action = actions[agent]
             if action.__class__ is not int or not 0 <= action < N_ACTIONS:
-                action = _check_action(agent, action)
+                action = _check_action(agent, action, self.world.done[self._index[agent]])
             checked.append(action)
         index, done, infos = self._index, self.world.done, self._infos
         rewards = {}

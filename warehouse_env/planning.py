@@ -67,6 +67,9 @@ GREEDY_WEIGHT = 5
 _REVERSE = tuple(DELTAS.index((-dr, -dc)) for dr, dc in DELTAS)
 """The action that undoes each action's move (the search steps back instead of restoring)."""
 
+_OTHER_CONFIG = "; replay a plan on an env made from the config it was planned for"
+"""The hint of :func:`replay`'s errors: the usual cause is a plan made for another config."""
+
 _MAX_ORDERS = 24
 """Prioritised planning tries every priority order when there are at most this many."""
 
@@ -179,19 +182,20 @@ def feasible_plan(config: WarehouseConfig, *, max_nodes: int | None = None) -> P
     order delivers every robot (a head-on meeting in a corridor defeats every
     order), weighted A* over joint states (heuristic times
     :data:`GREEDY_WEIGHT`, at most ``max_nodes`` expansions, default
-    :data:`FEASIBLE_MAX_NODES`) tries too. The best replayed plan wins; raises
-    ``ValueError`` when neither finds any plan.
+    :data:`FEASIBLE_MAX_NODES`) tries too. The plan whose search cost promises
+    the best return wins, and its replay through the env must give that return
+    (``RuntimeError`` otherwise); raises ``ValueError`` when neither finds any plan.
     """
     budget = _check_budget(max_nodes, FEASIBLE_MAX_NODES)
     problem = _Problem(config)
     bound = upper_bound(config).total_return
     candidates, nodes, success = [], 0, False
     for order in problem.priority_orders():
-        moves, expanded = problem.prioritized(order)
+        moves, objective, expanded = problem.prioritized(order)
         nodes += expanded
         if moves is not None:
             actions, agents = problem.interleave(moves)
-            candidates.append((actions, agents, problem.objective_of(moves)))
+            candidates.append((actions, agents, objective))
             success = success or all(delivered for _, _, delivered in moves.values())
     if not success:
         found = problem.search(budget, weight=GREEDY_WEIGHT)
@@ -225,6 +229,11 @@ def replay(env, plan: Plan, *, record: bool = False) -> dict:
         )
     if env.config.random_maps is not None:
         raise ValueError("replay needs a fixed map: this env draws a new map at every reset (random_maps)")
+    if plan.kind == "bound":
+        raise ValueError(
+            "this Plan is an upper bound (upper_bound), with no actions to replay; "
+            "replay a plan from optimal_plan or feasible_plan"
+        )
     env.reset()
     actions, agents = plan.actions, plan.agents
     frames = [env.render()] if record else None
@@ -236,11 +245,11 @@ def replay(env, plan: Plan, *, record: bool = False) -> dict:
         elif info["delivered"]:
             action = 0
         elif k == len(actions):
-            raise ValueError(f"the plan has {len(actions)} actions but {agent} still acts after them")
+            raise ValueError(f"the plan has {len(actions)} actions but {agent} still acts after them{_OTHER_CONFIG}")
         elif agents[k] != agent:
             raise ValueError(
                 f"action {k} of the plan is for {agents[k]} but the env asks {agent}: "
-                "the plan does not follow the turn order"
+                f"the plan does not follow the turn order{_OTHER_CONFIG}"
             )
         else:
             action = actions[k]
@@ -250,7 +259,7 @@ def replay(env, plan: Plan, *, record: bool = False) -> dict:
             frames.append(env.render())
             cycle = env.cycle
     if k != len(actions):
-        raise ValueError(f"the episode ended after {k} of the plan's {len(actions)} actions")
+        raise ValueError(f"the episode ended after {k} of the plan's {len(actions)} actions{_OTHER_CONFIG}")
     metrics = env.episode_summary()
     metrics["total_return"] = sum(metrics["returns"].values())
     if record:
@@ -485,7 +494,6 @@ class _Problem:
             snapshot = (tuple(rc[k] for k in cells), self.flags(mask))
             start_cell, dist_i = cells[i], self.distances(mask)[i]
             same_turn, same_t = self.next_turn(mask, i)
-            here = snapshot[0][i]
             world.restore(snapshot)
             for action in range(N_ACTIONS):
                 outcome, reward = world.move(i, action)
@@ -493,7 +501,7 @@ class _Problem:
                 cell = r * cols + c
                 if outcome == MOVED:
                     world.move(i, _REVERSE[action])
-                if outcome == DELIVERED or world.positions[i] != here:
+                elif outcome == DELIVERED:
                     world.restore(snapshot)
                 new_code = code + (cell - start_cell) * weights[i]
                 new_g = g + self.cost(-reward)
@@ -558,27 +566,35 @@ class _Problem:
         ]
         return list(dict.fromkeys(orders))
 
-    def prioritized(self, order) -> tuple[dict | None, int]:
-        """Plan robots in ``order``; ``({robot: (actions, cells, delivered)}, nodes)`` or ``(None, nodes)``."""
+    def prioritized(self, order) -> tuple[dict | None, float, int]:
+        """Plan robots in ``order``: ``({robot: (actions, cells, delivered)}, objective, nodes)``.
+
+        The objective is the sum of the robots' search costs; the plan is None
+        (objective inf) when some robot finds no plan.
+        """
         planned: dict[int, tuple[list[int], list[int], bool]] = {}
         entries: dict[int, list[int]] = defaultdict(list)
-        nodes = 0
+        nodes, objective = 0, 0
         for i in order:
-            result, expanded = self._plan_one(i, planned, entries)
+            result, cost, expanded = self._plan_one(i, planned, entries)
             nodes += expanded
             if result is None:
-                return None, nodes
+                return None, math.inf, nodes
             planned[i] = result
+            objective += cost
             actions, cells, _ = result
             for c in range(len(actions)):
                 if cells[c + 1] != cells[c]:
                     entries[cells[c + 1]].append(c * self.n + i)
             for ticks in entries.values():
                 ticks.sort()
-        return planned, nodes
+        return planned, objective, nodes
 
     def _plan_one(self, i: int, planned: dict, entries: dict):
-        """A* for robot ``i`` over (cycle, cell) among the planned robots' fixed moves."""
+        """A* for robot ``i`` over (cycle, cell) among the planned robots' fixed moves.
+
+        Returns ``((actions, cells, delivered), cost, nodes)``, or ``(None, inf, nodes)``.
+        """
         n, horizon, cols = self.n, self.horizon, self.cols
         members = sorted([*planned, i])
         local = members.index(i)
@@ -624,7 +640,7 @@ class _Problem:
 
         spawn = self.spawn_cells[i]
         if entered(spawn, -1, i):
-            return None, 0
+            return None, math.inf, 0
         start = (0, spawn)
         g_of = {(start, False): 0}
         parent = {(start, False): None}
@@ -637,7 +653,7 @@ class _Problem:
         while heap:
             f, h, _, key, final = heapq.heappop(heap)
             if final:
-                return self._single_path(parent, key, final), expanded
+                return self._single_path(parent, key, final), f, expanded
             if key in closed:
                 continue
             closed.add(key)
@@ -677,7 +693,7 @@ class _Problem:
                 g_of[(new_key, end)] = new_g
                 parent[(new_key, end)] = ((key, False), action)
                 heapq.heappush(heap, (new_g + new_h, new_h, -next(counter), new_key, end))
-        return None, expanded
+        return None, math.inf, expanded
 
     def _single_path(self, parent: dict, key, end) -> tuple[list[int], list[int], bool]:
         actions, cells = [], [key[1]]
@@ -699,17 +715,3 @@ class _Problem:
                     actions.append(acts[c])
                     agents.append(j)
         return actions, agents
-
-    def objective_of(self, moves: dict):
-        """The search objective prioritised planning expects for its per-robot moves."""
-        total = 0
-        for j, (actions, cells, delivered) in moves.items():
-            total += self._plan_cost(j, actions, cells, delivered)
-        return total
-
-    def _plan_cost(self, j: int, actions, cells, delivered):
-        stays = sum(1 for c in range(len(actions)) if cells[c + 1] == cells[c])
-        cost = stays * self.cost(-self.config.reward_blocked) + (len(actions) - stays) * self.cost(
-            -self.config.reward_move
-        )
-        return cost if delivered else cost + self.penalty(j, cells[-1])

@@ -1,7 +1,8 @@
 """Rendering: a text grid, an RGB image from numpy, and a pygame window.
 
 ``ansi`` and ``rgb_array`` need nothing beyond numpy. ``human`` imports pygame
-only when a frame is first shown (``pip install "warehouse-env[render]"``).
+when the env is made (``pip install "warehouse-env[render]"``) and opens the
+window when the first frame is shown.
 """
 
 from __future__ import annotations
@@ -79,7 +80,11 @@ def rgb_array(world: Warehouse, cell: int = CELL_PIXELS) -> np.ndarray:
 
 
 class HumanWindow:
-    """A pygame window showing :func:`rgb_array` frames at ``fps``."""
+    """A pygame window showing :func:`rgb_array` frames at ``fps``.
+
+    Imports pygame at once (an ``ImportError`` naming the ``render`` extra when
+    it is missing); the window opens at the first :meth:`show`.
+    """
 
     def __init__(self, fps: int):
         try:

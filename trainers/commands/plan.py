@@ -24,6 +24,7 @@ GIF_FRAME_MS = 250
 
 
 def register(subparsers) -> None:
+    """Add the ``plan`` sub-command to the ``warehouse-rl`` parser."""
     parser = subparsers.add_parser(
         "plan",
         help="the optimal plan of a map and its return (exact A* search)",
@@ -87,6 +88,7 @@ def describe(plan: Plan) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Plan the map the arguments name, replay the plan through the env, and print both."""
     config, name = load_config(args)
     config = dataclasses.replace(config, render_mode=None)
     print(
