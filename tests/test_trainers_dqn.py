@@ -1,0 +1,141 @@
+"""The stacked DQN against a per-agent reference: torch.nn layers, autograd and torch.optim, one agent at a time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import warehouse_env
+from trainers.common import read_log
+from trainers.dqn import ADAM_BETAS, ADAM_EPS, DQNConfig, DQNLearner
+
+torch = pytest.importorskip("torch")
+
+THREE_ROBOTS = """
+A . . . B
+. # . # .
+. . C . .
+"""
+"""Three robots whose paths differ in length, so they finish at different times."""
+
+
+def three_robot_env():
+    config = warehouse_env.WarehouseConfig.from_ascii(THREE_ROBOTS, goals=[(2, 4), (2, 0), (0, 2)], max_cycles=25)
+    return warehouse_env.env(config)
+
+
+class PerAgentDQN(DQNLearner):
+    """The report's Algorithm 2 done the plain way: each agent's own ``nn.Sequential`` and ``torch.optim``.
+
+    At an agent's turn it stores the completed transition, acts, and then takes
+    its gradient steps at once (an ending agent, which does not act, at the end
+    of the episode). Starts from the stacked learner's initial weights.
+    """
+
+    def __init__(self, env, config, seed):
+        super().__init__(env, config, seed=seed)
+        self.policy, self.target, self.optimizers = [], [], []
+        for i in range(len(self.agents)):
+            w1, b1, w2, b2, w3, b3 = (p[i] for p in self.nets.param_layers)
+            net = torch.nn.Sequential(torch.nn.Linear(self.n_in, config.hidden), torch.nn.ReLU(),
+                                      torch.nn.Linear(config.hidden, config.hidden), torch.nn.ReLU(),
+                                      torch.nn.Linear(config.hidden, self.n_actions[i]))
+            with torch.no_grad():
+                for linear, (w, b) in zip(net[0::2], ((w1, b1), (w2, b2), (w3, b3))):
+                    linear.weight.copy_(w.T)
+                    linear.bias.copy_(b[0])
+            target = torch.nn.Sequential(*(type(m)() if isinstance(m, torch.nn.ReLU) else
+                                           torch.nn.Linear(m.in_features, m.out_features) for m in net))
+            target.load_state_dict(net.state_dict())
+            self.policy.append(net)
+            self.target.append(target)
+            if config.optimizer == "adam":
+                self.optimizers.append(torch.optim.Adam(net.parameters(), lr=config.alpha, betas=ADAM_BETAS,
+                                                        eps=ADAM_EPS, foreach=False))
+            else:
+                self.optimizers.append(torch.optim.SGD(net.parameters(), lr=config.alpha))
+
+    def _greedy(self, i, observation, rng):
+        with torch.no_grad():
+            return int(self.policy[i](torch.from_numpy(self._vector(observation))).argmax())
+
+    def _transition(self, i, obs, action, reward, next_obs, terminal):
+        self.memory.add(i, self._vector(obs), action, reward, self._vector(next_obs), terminal)
+        self._pending[i] = True
+
+    def _explore(self, i, observation):
+        action = super()._explore(i, observation)
+        if self._pending[i]:
+            self._train(i)
+        return action
+
+    def _flush(self):
+        for i in np.flatnonzero(self._pending):
+            self._train(i)
+
+    def _train(self, i):
+        memory, config = self.memory, self.config
+        self._pending[i] = False
+        if memory.size[i] >= config.learning_starts:
+            for _ in range(config.gradient_steps):
+                rows = self._rngs[i].integers(0, memory.size[i], config.batch_size)
+                s, s2 = torch.from_numpy(memory.obs[i, rows]), torch.from_numpy(memory.next_obs[i, rows])
+                a = torch.from_numpy(memory.action[i, rows])
+                r, nd = torch.from_numpy(memory.reward[i, rows]), torch.from_numpy(memory.not_done[i, rows])
+                with torch.no_grad():
+                    y = r + config.gamma * nd * self.target[i](s2).max(1).values
+                samples = [slice(j, j + 1) for j in range(config.batch_size)] if config.per_sample else [slice(None)]
+                for j in samples:
+                    q = self.policy[i](s[j]).gather(1, a[j, None]).squeeze(1)
+                    loss = torch.nn.functional.mse_loss(q, y[j])
+                    self.optimizers[i].zero_grad()
+                    loss.backward()
+                    self.optimizers[i].step()
+        if memory.added[i] % config.target_sync == 0:
+            self.target[i].load_state_dict(self.policy[i].state_dict())
+
+    def weights(self, i):
+        return [self.policy[i][k].weight.detach().T for k in (0, 2, 4)]
+
+
+CONFIGS = {
+    "adam": DQNConfig(epsilon_decay=0.98, target_sync=7, learning_starts=5, alpha=0.01),
+    "per-sample": DQNConfig(epsilon_decay=0.98, target_sync=7, learning_starts=5, per_sample=True, batch_size=4),
+    "sgd, 2 steps": DQNConfig(epsilon_decay=0.98, target_sync=7, learning_starts=5, optimizer="sgd",
+                              gradient_steps=2, alpha=0.01),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_stacked_networks_match_a_per_agent_reference(name, tmp_path):
+    """Same actions, same logs, same weights (to float32 rounding) over a few hundred moves of three robots."""
+    config = CONFIGS[name]
+    stacked = DQNLearner(three_robot_env(), config, seed=5).learn(12, log=tmp_path / "stacked.csv", progress=False)
+    reference = PerAgentDQN(three_robot_env(), config, seed=5).learn(12, log=tmp_path / "reference.csv",
+                                                                      progress=False)
+    rows = read_log(tmp_path / "stacked.csv")
+    assert sum(r["moves"] for r in rows) > 300
+    assert len({r["moves"] for r in rows[-3:]}) > 1 or any(r["truncated"] for r in rows)
+    assert (tmp_path / "stacked.csv").read_bytes() == (tmp_path / "reference.csv").read_bytes()
+    assert stacked.nets.updates.min() > 50
+    for i in range(3):
+        w1, _, w2, _, w3, _ = (p[i] for p in stacked.nets.param_layers)
+        for ours, theirs in zip((w1, w2, w3), reference.weights(i)):
+            torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-5)
+        target_w3 = stacked.nets.layers(stacked.nets.target)[4][i]
+        torch.testing.assert_close(target_w3, reference.target[i][4].weight.detach().T, rtol=1e-4, atol=1e-5)
+
+
+def test_agents_learn_independently():
+    """Training one agent's network leaves the others' weights, optimiser state and counters untouched."""
+    learner = DQNLearner(three_robot_env(), CONFIGS["adam"], seed=0).learn(3, progress=False)
+    nets = learner.nets
+    before = nets.state_dict()
+    updates = nets.updates.copy()
+    x = torch.randn(3, 4, learner.n_in)
+    nets.gradient_step(x, torch.zeros(3, 4, 1, dtype=torch.int64), torch.ones(3, 4), torch.tensor([False, True, False]))
+    after = nets.state_dict()
+    for name in ("params", "exp_avg", "exp_avg_sq"):
+        assert torch.equal(after[name][[0, 2]], before[name][[0, 2]])
+        assert not torch.equal(after[name][1], before[name][1])
+    assert (nets.updates - updates).tolist() == [0, 1, 0]

@@ -1,0 +1,397 @@
+"""What the independent learners share: the AEC loop, epsilon-greedy exploration, seeding, logging.
+
+One learner object holds one model per agent (a Q-table, or a pair of
+networks). It talks to the environment only through the PettingZoo AEC API:
+``reset``, ``agent_iter``, ``last`` and ``step``. At an agent's turn
+``last()`` gives the reward that agent accumulated since its previous action
+and the observation it sees now; together with the agent's previous
+observation and action that completes one transition ``(s, a, r, s', done)``.
+When ``last()`` reports termination the transition is terminal (no
+bootstrap); when it reports truncation it is not (the episode was cut, the
+state was not terminal). The agent is then stepped with ``None``.
+
+Seeding: the learner's seed spawns one ``numpy.random.Generator`` per agent
+(exploration draws, replay sampling, random Q-table values), one for
+evaluation, and the seed of the ``torch.Generator`` that initialises networks.
+The env is reset with the learner's seed once, at the first training episode;
+later episodes call ``reset()`` without a seed, so the env's own stream
+continues. The env's generator state is kept in checkpoints, so training,
+saving, loading and training on gives the same result as training in one go.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections import deque
+from collections.abc import Mapping
+from contextlib import nullcontext
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from gymnasium import spaces
+
+from trainers.common import EpisodeLog, EpisodeStats
+
+CHECKPOINT_FORMAT = "warehouse-rl-checkpoint"
+"""The ``format`` entry of every checkpoint this package writes."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class LearnerConfig:
+    """The report's Table II parameters that both independent learners share."""
+
+    epsilon_start: float = 0.9
+    """Initial exploration rate (Table II)."""
+    epsilon_decay: float = 0.995
+    """Multiplied into an agent's epsilon after each of its steps (Table II)."""
+    epsilon_min: float = 0.01
+    """Floor of the exploration rate (Table II)."""
+    alpha: float = 0.001
+    """Learning rate (Table II): the Q-table step size, or the optimiser's learning rate."""
+    gamma: float = 0.9
+    """Discount factor (Table II)."""
+
+    def __post_init__(self):
+        for name in ("epsilon_start", "epsilon_decay", "epsilon_min", "gamma"):
+            check_number(name, getattr(self, name), low=0.0, high=1.0)
+        check_number("alpha", self.alpha, low=0.0, high=math.inf)
+        if self.alpha == 0.0:
+            raise ValueError("alpha must be > 0 (a learning rate of 0 learns nothing), got 0")
+        if self.epsilon_min > self.epsilon_start:
+            raise ValueError(
+                f"epsilon_min={self.epsilon_min} is above epsilon_start={self.epsilon_start}; "
+                "the floor must not exceed the initial exploration rate"
+            )
+
+
+def check_number(name: str, value, *, low: float, high: float) -> None:
+    """Raise a clear error unless ``value`` is a real number in ``[low, high]``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"{name} must be a number, got {value!r}")
+    if not low <= float(value) <= high:
+        raise ValueError(f"{name} must be in [{low}, {high}], got {value}")
+
+
+def check_int(name: str, value, *, minimum: int) -> None:
+    """Raise a clear error unless ``value`` is an int >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"{name} must be an int, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be >= {minimum}, got {value}")
+
+
+def check_choice(name: str, value, choices: tuple[str, ...]) -> None:
+    """Raise a clear error unless ``value`` is one of ``choices``."""
+    if value not in choices:
+        raise ValueError(f"unknown {name} {value!r}: choose one of {', '.join(map(repr, choices))}")
+
+
+def check_aec_env(env, *, box_only: bool) -> None:
+    """Check that ``env`` is a PettingZoo AEC env with discrete actions (and Box observations)."""
+    missing = [m for m in ("reset", "agent_iter", "last", "step", "action_space", "observation_space")
+               if not callable(getattr(env, m, None))]
+    if missing or not hasattr(env, "possible_agents"):
+        raise TypeError(
+            f"expected a PettingZoo AEC env (with possible_agents, reset, agent_iter, last, step), "
+            f"got {type(env).__name__} lacking {missing or ['possible_agents']}; for a parallel env "
+            "use pettingzoo.utils.parallel_to_aec, for ours warehouse_env.env(...)"
+        )
+    if not env.possible_agents:
+        raise ValueError("the env has no agents (possible_agents is empty)")
+    for agent in env.possible_agents:
+        action_space = env.action_space(agent)
+        if not isinstance(action_space, spaces.Discrete):
+            raise TypeError(
+                f"{agent}'s action space is {action_space}: independent Q-learning and DQN need "
+                "gymnasium.spaces.Discrete actions"
+            )
+        obs_space = env.observation_space(agent)
+        allowed = (spaces.Box,) if box_only else (spaces.Box, spaces.Discrete, spaces.MultiDiscrete)
+        if not isinstance(obs_space, allowed):
+            raise TypeError(
+                f"{agent}'s observation space is {obs_space}: this learner needs "
+                f"{' or '.join(s.__name__ for s in allowed)} observations (a Dict space, e.g. with an "
+                "action mask, is not supported)"
+            )
+
+
+def field_docs(config_cls) -> dict[str, str]:
+    """The docstring under each field of a config dataclass, read from its source."""
+    import ast
+    import inspect
+
+    docs: dict[str, str] = {}
+    for klass in reversed(config_cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        tree = ast.parse(inspect.getsource(klass))
+        body = tree.body[0].body
+        for node, after in zip(body, body[1:]):
+            if (
+                isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                and isinstance(after.value.value, str)
+            ):
+                docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
+
+
+def _env_generator(env):
+    """The env's ``np_random`` generator, where it has one (ours and most PettingZoo envs do)."""
+    rng = getattr(getattr(env, "unwrapped", env), "np_random", None)
+    return rng if isinstance(rng, np.random.Generator) else None
+
+
+class IndependentLearner:
+    """Base of the independent learners: one model per agent, trained in the AEC loop.
+
+    Subclasses set ``Config``, ``algorithm`` (the registry name),
+    ``checkpoint_suffix`` and ``_box_only`` (whether observations must be
+    ``Box``), and implement the model hooks ``_greedy(i, obs, rng)``,
+    ``_transition(i, obs, action, reward, next_obs, terminal)`` (learn from one
+    completed transition) and ``_flush()`` (learning deferred until an agent's
+    next action, done before it and at the end of every episode), and the
+    checkpoint format (``save`` and the classmethod ``load``).
+    """
+
+    Config = LearnerConfig
+    algorithm = "independent"
+    checkpoint_suffix = ""
+    _box_only = True
+
+    def __init__(self, env, config: LearnerConfig | None = None, *, seed: int = 0):
+        config = self.Config() if config is None else config
+        if not isinstance(config, self.Config):
+            raise TypeError(f"config must be a {self.Config.__name__}, got {type(config).__name__}")
+        check_int("seed", seed, minimum=0)
+        check_aec_env(env, box_only=self._box_only)
+        self.env = env
+        self.config = config
+        self.seed = int(seed)
+        self.agents = list(env.possible_agents)
+        self._index = {a: i for i, a in enumerate(self.agents)}
+        self.n_actions = [int(env.action_space(a).n) for a in self.agents]
+        self._action_start = [int(env.action_space(a).start) for a in self.agents]
+        children = np.random.SeedSequence(self.seed).spawn(len(self.agents) + 2)
+        self._rngs = [np.random.default_rng(c) for c in children[: len(self.agents)]]
+        self._eval_seed = children[-2]
+        self._torch_seed = int(children[-1].generate_state(1)[0])
+        self.epsilon = np.full(len(self.agents), config.epsilon_start, dtype=np.float64)
+        self.steps = np.zeros(len(self.agents), dtype=np.int64)
+        """Actions taken in training, per agent."""
+        self.episodes_done = 0
+        self._env_state: dict | None = None
+        """The env's generator state after training (None: not trained yet, the next episode seeds the env)."""
+        self._eval_rng = np.random.default_rng(self._eval_seed)
+        """Breaks ties where a model knows nothing of a state (an unseen Q-table key); reset per evaluate."""
+
+    @classmethod
+    def from_options(cls, env, options: Mapping | None = None, *, seed: int = 0):
+        """Build a learner from a flat mapping of config fields (a preset merged with overrides)."""
+        options = dict(options or {})
+        known = {f.name for f in dataclasses.fields(cls.Config)}
+        unknown = sorted(set(options) - known)
+        if unknown:
+            raise ValueError(
+                f"unknown {cls.algorithm} option(s) {unknown}; the options are: {', '.join(sorted(known))}"
+            )
+        return cls(env, cls.Config(**options), seed=seed)
+
+    # ------------------------------------------------------------------ acting
+    def predict(self, agent: str, observation) -> int:
+        """The greedy action of ``agent`` for ``observation`` (no exploration, no learning)."""
+        if agent not in self._index:
+            raise KeyError(f"unknown agent {agent!r}; the agents are {self.agents}")
+        i = self._index[agent]
+        return self._greedy(i, observation, self._eval_rng) + self._action_start[i]
+
+    def _explore(self, i: int, observation) -> int:
+        """Epsilon-greedy action of agent ``i`` (0-based); decays its epsilon afterwards."""
+        rng = self._rngs[i]
+        if rng.random() < self.epsilon[i]:
+            action = int(rng.integers(self.n_actions[i]))
+        else:
+            action = self._greedy(i, observation, rng)
+        config = self.config
+        self.epsilon[i] = max(config.epsilon_min, self.epsilon[i] * config.epsilon_decay)
+        self.steps[i] += 1
+        return action
+
+    # ---------------------------------------------------------------- learning
+    def learn(self, episodes: int, log: str | Path | None = None, progress: bool = True,
+              tensorboard: str | Path | None = None):
+        """Train for ``episodes`` more episodes; returns ``self``, so it can be called again to continue.
+
+        ``log``: path of an ``episodes.csv`` (one row per episode and agent,
+        columns ``trainers.common.COLUMNS``), appended to when this learner has
+        trained before. ``progress``: a tqdm bar with the mean return over the
+        last 100 episodes and the mean epsilon. ``tensorboard``: a directory
+        for TensorBoard scalars (needs the ``tensorboard`` package).
+        """
+        check_int("episodes", episodes, minimum=0)
+        writer = _tensorboard_writer(tensorboard)
+        from tqdm.auto import tqdm
+
+        env = self.env
+        recent: deque[float] = deque(maxlen=100 * len(self.agents))
+        csv_log = EpisodeLog(log, append=self.episodes_done > 0) if log is not None else None
+        bar = tqdm(total=episodes, desc=f"{self.algorithm} training", unit="ep", disable=not progress)
+        try:
+            rng = _env_generator(env)
+            if rng is not None and self._env_state:
+                rng.bit_generator.state = self._env_state
+            with self._training():
+                for _ in range(episodes):
+                    stats = self._episode(self.seed if self._env_state is None else None)
+                    self._env_state = {}
+                    rows = stats.rows(self.episodes_done)
+                    self.episodes_done += 1
+                    recent.extend(r["return"] for r in rows)
+                    if csv_log is not None:
+                        csv_log.write(rows)
+                    if writer is not None:
+                        for r in rows:
+                            for key in ("return", "moves", "collisions", "delivered"):
+                                writer.add_scalar(f"{r['agent']}/{key}", r[key], r["episode"])
+                    bar.update(1)
+                    if self.episodes_done % 10 == 0 or bar.n == episodes:
+                        bar.set_postfix(mean_return=f"{np.mean(recent):.2f}",
+                                        epsilon=f"{self.epsilon.mean():.3f}", refresh=False)
+            rng = _env_generator(env)
+            if rng is not None and self._env_state is not None:
+                self._env_state = rng.bit_generator.state
+        finally:
+            bar.close()
+            if csv_log is not None:
+                csv_log.close()
+            if writer is not None:
+                writer.close()
+        return self
+
+    def _episode(self, seed: int | None) -> EpisodeStats:
+        """One training episode of the AEC loop (see the module docstring)."""
+        env, index = self.env, self._index
+        env.reset(seed=seed)
+        stats = EpisodeStats(self.agents)
+        n = len(self.agents)
+        last_obs: list = [None] * n
+        last_action = [-1] * n
+        for agent in env.agent_iter():
+            obs, reward, termination, truncation, info = env.last()
+            stats.observed(agent, reward, termination, truncation, info)
+            i = index[agent]
+            if last_obs[i] is not None:
+                self._transition(i, last_obs[i], last_action[i], float(reward), obs, bool(termination))
+            if termination or truncation:
+                last_obs[i] = None
+                env.step(None)
+                continue
+            action = self._explore(i, obs)
+            last_obs[i], last_action[i] = obs, action
+            stats.acted(agent)
+            env.step(action + self._action_start[i])
+        self._flush()
+        return stats
+
+    def _training(self):
+        """A context for the training loop (the DQN learner pins torch to one thread)."""
+        return nullcontext()
+
+    # -------------------------------------------------------------- evaluation
+    def evaluate(self, episodes: int = 1, seed: int | None = None) -> list[dict]:
+        """Greedy episodes, no learning, no exploration; rows with ``trainers.common.COLUMNS``.
+
+        ``seed`` seeds the env's first evaluation episode (None: the env's
+        stream goes on). The training stream is restored by the next
+        :meth:`learn`, so evaluating does not change what training does.
+        """
+        check_int("episodes", episodes, minimum=0)
+        if seed is not None:
+            check_int("seed", seed, minimum=0)
+        env, index = self.env, self._index
+        rows: list[dict] = []
+        self._eval_rng = np.random.default_rng(self._eval_seed)
+        for episode in range(episodes):
+            env.reset(seed=seed if episode == 0 else None)
+            stats = EpisodeStats(self.agents)
+            for agent in env.agent_iter():
+                obs, reward, termination, truncation, info = env.last()
+                stats.observed(agent, reward, termination, truncation, info)
+                if termination or truncation:
+                    env.step(None)
+                    continue
+                i = index[agent]
+                stats.acted(agent)
+                env.step(self._greedy(i, obs, self._eval_rng) + self._action_start[i])
+            rows.extend(stats.rows(episode))
+        return rows
+
+    # ------------------------------------------------------------- checkpoint
+    def _common_state(self) -> dict:
+        """Everything but the models: config, seed, counters, epsilons, generator states."""
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "algorithm": self.algorithm,
+            "agents": list(self.agents),
+            "config": json.dumps(dataclasses.asdict(self.config)),
+            "seed": self.seed,
+            "episodes_done": self.episodes_done,
+            "epsilon": self.epsilon.tolist(),
+            "steps": self.steps.tolist(),
+            "rng": json.dumps([r.bit_generator.state for r in self._rngs]),
+            "env_rng": json.dumps(self._env_state),
+        }
+
+    @classmethod
+    def _from_common_state(cls, state: dict, env, path: Path):
+        """Rebuild a learner (models not yet loaded) from :meth:`_common_state`, checking it fits ``env``."""
+        if state.get("format") != CHECKPOINT_FORMAT or state.get("algorithm") != cls.algorithm:
+            raise ValueError(
+                f"{path} is not a {cls.algorithm} checkpoint of warehouse-rl (found format="
+                f"{state.get('format')!r}, algorithm={state.get('algorithm')!r}); use the learner "
+                "class that wrote it (trainers.registry.ALGORITHMS)"
+            )
+        config = cls.Config(**json.loads(state["config"]))
+        learner = cls(env, config, seed=int(state["seed"]))
+        if list(state["agents"]) != learner.agents:
+            raise ValueError(
+                f"{path} was trained on agents {list(state['agents'])}, but the env has "
+                f"{learner.agents}; load it with the env it was trained on"
+            )
+        learner.episodes_done = int(state["episodes_done"])
+        learner.epsilon[:] = np.asarray(state["epsilon"], dtype=np.float64)
+        learner.steps[:] = np.asarray(state["steps"], dtype=np.int64)
+        for rng, rng_state in zip(learner._rngs, json.loads(state["rng"])):
+            rng.bit_generator.state = rng_state
+        learner._env_state = json.loads(state["env_rng"])
+        return learner
+
+
+def check_checkpoint_path(path: str | Path) -> Path:
+    """The checkpoint path, or a clear error when there is no such file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}: give the path a learner's save() wrote")
+    return path
+
+
+def tensorboard_writer_class():
+    """torch's TensorBoard ``SummaryWriter``, or an ImportError that says what to install."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError as err:
+        raise ImportError(
+            "TensorBoard logging needs torch and the tensorboard package: pip install tensorboard "
+            f"(or leave tensorboard=None); import failed with: {err}"
+        ) from err
+    return SummaryWriter
+
+
+def _tensorboard_writer(directory: str | Path | None):
+    """A TensorBoard ``SummaryWriter`` for ``directory``, or None."""
+    if directory is None:
+        return None
+    return tensorboard_writer_class()(str(directory))

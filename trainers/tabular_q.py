@@ -1,0 +1,153 @@
+"""Independent tabular Q-learning (the report's Algorithm 1): one Q-table per agent.
+
+Each agent's table maps its observation (the bytes of the observation array)
+to one value per action. A state is added when the agent first meets it,
+with values drawn as ``init`` says (the report: random values). After each
+completed transition ``(s, a, r, s')`` of an agent (see
+``trainers.independent``):
+
+    Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))
+
+with the bootstrap term left out when ``s'`` is terminal. Actions are
+epsilon-greedy; greedy ties go to the lowest action index.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from trainers.independent import (
+    IndependentLearner,
+    LearnerConfig,
+    check_checkpoint_path,
+    check_choice,
+    check_number,
+)
+
+INITS = ("random", "zeros", "optimistic")
+
+
+@dataclass(frozen=True, kw_only=True)
+class QConfig(LearnerConfig):
+    """Independent Q-learning: Table II's parameters (inherited) and the table's initial values."""
+
+    init: Literal["random", "zeros", "optimistic"] = "random"
+    """Values of a newly met state: ``"random"`` (the report's "random values"),
+    uniform in ``[init_low, init_high)``; ``"zeros"``; ``"optimistic"``, all
+    ``init_value``."""
+    init_low: float = 0.0
+    """Lower bound of the random initial values (our choice; the report gives none)."""
+    init_high: float = 1.0
+    """Upper bound of the random initial values (our choice; the report gives none)."""
+    init_value: float = 10.0
+    """The value of every action in a new state under ``init="optimistic"``
+    (10: the delivery reward, an upper bound of any return in the warehouse)."""
+
+    def __post_init__(self):
+        super().__post_init__()
+        check_choice("init", self.init, INITS)
+        for name in ("init_low", "init_high", "init_value"):
+            check_number(name, getattr(self, name), low=-1e9, high=1e9)
+        if self.init_low >= self.init_high:
+            raise ValueError(f"init_low={self.init_low} must be below init_high={self.init_high}")
+
+
+class QLearner(IndependentLearner):
+    """Independent tabular Q-learning on any PettingZoo AEC env with discrete actions.
+
+    ``QLearner(env, config=QConfig(), seed=0)``; then ``learn``, ``predict``,
+    ``evaluate``, ``save`` and ``QLearner.load(path, env)``.
+    """
+
+    Config = QConfig
+    algorithm = "q"
+    checkpoint_suffix = ".npz"
+    _box_only = False
+
+    def __init__(self, env, config: QConfig | None = None, *, seed: int = 0):
+        super().__init__(env, config, seed=seed)
+        self.tables: list[dict[bytes, np.ndarray]] = [{} for _ in self.agents]
+        """Per agent: observation bytes -> float64 values, one per action."""
+
+    @staticmethod
+    def key(observation) -> bytes:
+        """The Q-table key of an observation: the bytes of the array."""
+        return np.asarray(observation).tobytes()
+
+    def _row(self, i: int, observation) -> np.ndarray:
+        """Agent ``i``'s values for ``observation``, adding the state on first sight."""
+        table = self.tables[i]
+        k = self.key(observation)
+        row = table.get(k)
+        if row is None:
+            config, n = self.config, self.n_actions[i]
+            if config.init == "random":
+                row = self._rngs[i].uniform(config.init_low, config.init_high, n)
+            elif config.init == "zeros":
+                row = np.zeros(n)
+            else:
+                row = np.full(n, config.init_value)
+            table[k] = row
+        return row
+
+    def _greedy(self, i: int, observation, rng: np.random.Generator) -> int:
+        row = self.tables[i].get(self.key(observation))
+        if row is None:
+            return int(rng.integers(self.n_actions[i]))
+        return int(np.argmax(row))
+
+    def _explore(self, i: int, observation) -> int:
+        self._row(i, observation)
+        return super()._explore(i, observation)
+
+    def _transition(self, i, obs, action, reward, next_obs, terminal) -> None:
+        row = self._row(i, obs)
+        target = reward if terminal else reward + self.config.gamma * float(self._row(i, next_obs).max())
+        row[action] += self.config.alpha * (target - row[action])
+
+    def _flush(self) -> None:
+        """Q-learning updates at once; nothing is deferred."""
+
+    def states_seen(self) -> list[int]:
+        """Number of states in each agent's table."""
+        return [len(t) for t in self.tables]
+
+    # ------------------------------------------------------------- checkpoint
+    def save(self, path: str | Path) -> None:
+        """Write a ``.npz`` checkpoint: tables, epsilons, counters, generator states, config."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {"meta": np.array(json.dumps(self._common_state()))}
+        for i, table in enumerate(self.tables):
+            keys = list(table)
+            width = len(keys[0]) if keys else 0
+            arrays[f"keys_{i}"] = np.frombuffer(b"".join(keys), dtype=np.uint8).reshape(len(keys), width)
+            arrays[f"values_{i}"] = np.array(list(table.values())).reshape(len(keys), self.n_actions[i])
+        with path.open("wb") as f:
+            np.savez_compressed(f, **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path, env) -> QLearner:
+        """Load a checkpoint written by :meth:`save` to continue training or to evaluate on ``env``."""
+        path = check_checkpoint_path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                arrays = {k: data[k] for k in data.files}
+            state = json.loads(str(arrays["meta"]))
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, io.UnsupportedOperation) as err:
+            raise ValueError(
+                f"{path} is not a readable Q-learning checkpoint (truncated, or not written by "
+                f"QLearner.save): {err}"
+            ) from err
+        learner = cls._from_common_state(state, env, path)
+        for i in range(len(learner.agents)):
+            keys, values = arrays[f"keys_{i}"], arrays[f"values_{i}"]
+            learner.tables[i] = {k.tobytes(): v.copy() for k, v in zip(keys, values)}
+        return learner
