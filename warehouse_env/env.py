@@ -157,6 +157,7 @@ class _WarehouseBase:
         world.reset()
         self.cycle = 0
         self._delivered_cycle = [0] * config.n_robots
+        self._arrived = False
         self._started = True
 
     def _new_info(self, i: int) -> dict:
@@ -184,6 +185,7 @@ class _WarehouseBase:
         if outcome == DELIVERED:
             info["delivered"] = True
             self._delivered_cycle[i] = self.cycle + 1
+            self._arrived = True
         if self._masks is not None:
             info["action_mask"] = self._masks[pos[0] * world.cols + pos[1]]
         return reward
@@ -197,9 +199,12 @@ class _WarehouseBase:
         the episode summary in their info under ``"episode"``.
         """
         self.cycle += 1
+        truncate = self.cycle >= self.max_cycles
+        if not (truncate or self._arrived):
+            return []
+        self._arrived = False
         done = self.world.done
         index = self._index
-        truncate = self.cycle >= self.max_cycles
         if self.config.fixed_agents:
             over = truncate or all(done)
             ending = list(order) if over else []
