@@ -12,7 +12,7 @@ import importlib
 import sys
 
 COMMAND_MODULES = (
-    "plan", "train",
+    "plan", "reproduce", "sweep", "train",
 )
 """Modules (under ``trainers.commands``) that register a sub-command, in help order."""
 
