@@ -1,0 +1,126 @@
+"""Does one shared policy generalise to warehouses it never saw?
+
+Trains the shared PPO policy (``trainers.sb3_shared``) on random maps, a new
+map drawn at every episode (default 10x10, 4 robots, obstacle density 0.1,
+the report's size and robot count),
+then plays greedy episodes on held-out random maps of the same kind, made with
+``WarehouseConfig.random(..., seed=HELD_OUT_SEED + j)`` (training maps come from
+the env copies' own generators, seeded ``seed + k``), and on the report's
+preset (case 5: the 10x10 map with 4 robots; on a larger training grid it is
+embedded in the top-left corner with every other cell a shelf, so the
+policy's observation shape is kept and the task is unchanged).
+
+For each map set it prints the success rate (every robot delivered), the
+optimality fraction (sum of the robots' returns over the map's optimum bound,
+the sum of single-robot optima from ``warehouse_env.planning.upper_bound``,
+averaged over maps) and collisions per robot per episode. An untrained policy
+with the same seed is the baseline row of each map set, measured in the same
+run. No independent learner can do this: its networks are tied to robots and
+to the map they trained on.
+
+Run: ``python benchmarks/generalisation.py [--timesteps N] [--maps M] [--seed S]
+[--save PATH | --load PATH] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import warehouse_env
+from trainers.sb3_shared import SharedPolicyLearner, SharedPPOLearner, evaluate_policy
+from warehouse_env.config import WarehouseConfig
+from warehouse_env.planning import upper_bound
+
+HELD_OUT_SEED = 1_000_000
+"""Held-out map ``j`` is ``WarehouseConfig.random(..., seed=HELD_OUT_SEED + j)``."""
+
+
+def embedded_preset(rows: int, cols: int, max_cycles: int) -> WarehouseConfig:
+    """The report's case 5 in the top-left of a ``rows`` x ``cols`` grid, every other cell a shelf."""
+    case = warehouse_env.paper_case(5)
+    if rows < case.rows or cols < case.cols:
+        raise ValueError(f"the preset is {case.rows}x{case.cols}; it does not fit in {rows}x{cols}")
+    outside = [(r, c) for r in range(rows) for c in range(cols) if r >= case.rows or c >= case.cols]
+    return WarehouseConfig(
+        rows=rows, cols=cols, obstacles=(*case.obstacles, *outside), spawns=case.spawns,
+        goals=case.goals, max_cycles=max_cycles, observation="channels",
+    )
+
+
+def score(learner: SharedPolicyLearner, configs: list[WarehouseConfig]) -> dict:
+    """Greedy episode on each map: success rate, optimality fraction, collisions per robot."""
+    successes, fractions, collisions = [], [], []
+    for config in configs:
+        rows = evaluate_policy(learner, warehouse_env.env(config), 1, seed=0)
+        successes.append(all(r["delivered"] for r in rows))
+        fractions.append(sum(r["return"] for r in rows) / upper_bound(config).total_return)
+        collisions.append(np.mean([r["collisions"] for r in rows]))
+    return {
+        "maps": len(configs),
+        "success": float(np.mean(successes)),
+        "optimality": float(np.mean(fractions)),
+        "collisions": float(np.mean(collisions)),
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rows", type=int, default=10)
+    parser.add_argument("--cols", type=int, default=10)
+    parser.add_argument("--robots", type=int, default=4)
+    parser.add_argument("--density", type=float, default=0.1)
+    parser.add_argument("--max-cycles", type=int, default=100, help="episode limit, training and evaluation")
+    parser.add_argument("--timesteps", type=int, default=600_000, help="training budget in robot steps")
+    parser.add_argument("--maps", type=int, default=200, help="held-out maps to evaluate on")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--save", help="write the trained policy here")
+    parser.add_argument("--load", help="evaluate this saved policy instead of training one")
+    parser.add_argument("--quick", action="store_true", help="2 robots, 20k steps, 10 maps: a smoke run")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.robots, args.timesteps, args.maps = 2, 20_000, 10
+
+    train_config = WarehouseConfig.random(
+        args.rows, args.cols, args.robots, args.density, seed=args.seed,
+        random_maps=args.density, max_cycles=args.max_cycles, observation="channels",
+    )
+    held_out = [
+        WarehouseConfig.random(
+            args.rows, args.cols, args.robots, args.density, seed=HELD_OUT_SEED + j,
+            max_cycles=args.max_cycles, observation="channels",
+        )
+        for j in range(args.maps)
+    ]
+    map_sets = {"held-out random": held_out, "report preset (case 5)": [
+        embedded_preset(args.rows, args.cols, args.max_cycles)
+    ]}
+
+    untrained = SharedPPOLearner(train_config, seed=args.seed)
+    if args.load:
+        learner = SharedPPOLearner.load(args.load)
+        how = f"loaded from {args.load}"
+    else:
+        start = time.perf_counter()
+        learner = SharedPPOLearner(train_config, seed=args.seed)
+        learner.learn(timesteps=args.timesteps, progress=True)
+        how = (f"trained {learner.timesteps_done} robot steps, {learner.episodes_done} episodes, "
+               f"{time.perf_counter() - start:.0f} s")
+        if args.save:
+            learner.save(args.save)
+    print(f"shared PPO policy on {args.rows}x{args.cols}, {args.robots} robots, density {args.density}, "
+          f"a new map every episode, seed {args.seed}: {how}")
+    print()
+    print("| maps | policy | n | success rate | optimality fraction | collisions / robot |")
+    print("|---|---|---|---|---|---|")
+    for name, configs in map_sets.items():
+        for label, policy in (("untrained", untrained), ("trained", learner)):
+            s = score(policy, configs)
+            print(f"| {name} | {label} | {s['maps']} | {s['success']:.1%} | {s['optimality']:.3f} | "
+                  f"{s['collisions']:.2f} |")
+
+
+if __name__ == "__main__":
+    main()

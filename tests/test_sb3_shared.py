@@ -1,0 +1,232 @@
+"""The shared-policy baseline: the SB3 VecEnv adapter's episode boundaries and the learner's verbs.
+
+Budgets are tiny (a few hundred steps): these tests prove the plumbing, not
+the learning; learning quality is measured in docs/shared_policy.md.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3.common.vec_env import VecCheckNan, VecEnv, VecMonitor  # noqa: E402
+
+import warehouse_env  # noqa: E402
+from trainers.cli import main as cli_main  # noqa: E402
+from trainers.common import COLUMNS, play_episode, read_log  # noqa: E402
+from trainers.sb3_shared import (  # noqa: E402
+    SharedDQNConfig,
+    SharedDQNLearner,
+    SharedPPOConfig,
+    SharedPPOLearner,
+)
+from trainers.vec_env import SharedPolicyVecEnv  # noqa: E402
+from warehouse_env.config import WarehouseConfig  # noqa: E402
+
+RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
+
+TWO_LANES = """
+A . a
+B . b
+"""
+"""robot_0 delivers after 2 moves right; robot_1 too, unless it bumps first."""
+
+TINY_PPO = SharedPPOConfig(n_envs=2, n_steps=32, batch_size=64, n_epochs=2, features_dim=16, hidden=16,
+                           train_max_cycles=20)
+
+
+def lanes(**fields) -> WarehouseConfig:
+    return WarehouseConfig.from_ascii(TWO_LANES, observation="channels", **fields)
+
+
+def adapter(config: WarehouseConfig, n_envs: int = 1, seed: int | None = 0) -> SharedPolicyVecEnv:
+    return SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(config), n_envs, seed=seed)
+
+
+def scripted_aec(config: WarehouseConfig, scripts: dict[str, list[int]]):
+    """Play the AEC env by hand: each robot's rewards in order, and the episode's per-robot stats."""
+    env = warehouse_env.env(config)
+    rewards: dict[str, list[float]] = {a: [] for a in env.possible_agents}
+    turns = dict.fromkeys(env.possible_agents, 0)
+    env.reset(seed=0)
+    for agent in env.agent_iter():
+        _, reward, termination, truncation, _ = env.last()
+        if turns[agent] > 0:
+            rewards[agent].append(reward)
+        if termination or truncation:
+            env.step(None)
+            continue
+        env.step(scripts[agent][turns[agent]])
+        turns[agent] += 1
+    plan = {a: list(s) for a, s in scripts.items()}
+    stats = play_episode(env, lambda agent, obs, info: plan[agent].pop(0), seed=0)
+    return rewards, stats
+
+
+def test_adapter_matches_a_hand_run_aec_episode_where_robots_finish_apart():
+    config = lanes()
+    scripts = {"robot_0": [RIGHT, RIGHT], "robot_1": [LEFT, RIGHT, RIGHT]}
+    aec_rewards, aec_stats = scripted_aec(config, scripts)
+    venv = adapter(config)
+    first = venv.reset()
+    steps = [venv.step(np.array(a)) for a in ([RIGHT, LEFT], [RIGHT, RIGHT], [UP, RIGHT])]
+
+    rewards = np.array([s[1] for s in steps])
+    dones = np.array([s[2] for s in steps])
+    infos = [s[3] for s in steps]
+    assert rewards[:2, 0].tolist() == pytest.approx(aec_rewards["robot_0"])
+    assert rewards[:, 1].tolist() == pytest.approx(aec_rewards["robot_1"])
+    assert rewards[2, 0] == 0.0 and infos[2][0]["idle"]
+    # robot_0 is done at the step it delivers, robot_1 a step later; then the copy resets.
+    assert dones.tolist() == [[False, False], [True, False], [True, True]]
+    assert infos[1][0]["TimeLimit.truncated"] is False
+    assert infos[1][0]["episode"] == {"r": pytest.approx(9.9), "l": 2}
+    assert infos[2][1]["episode"] == {"r": pytest.approx(-2.0 - 0.1 + 10.0), "l": 3}
+    assert "episode" not in infos[2][0]  # the idle slot's dummy episode is not a robot episode
+    assert not infos[2][0]["terminal_observation"].any()
+    # robot_1's terminal observation shows it on its delivery point; the returned obs are the reset ones.
+    assert infos[2][1]["terminal_observation"][1, 1, 2] == 1.0
+    np.testing.assert_array_equal(steps[2][0], first)
+    assert not steps[1][0][0].any()  # robot_0 idles on zeros after delivering
+
+    (records,) = venv.finished
+    for record, row in zip(records, aec_stats.rows(0)):
+        assert record.row(0) == row
+
+
+def test_truncation_at_max_cycles_is_reported_as_truncation():
+    config = lanes(max_cycles=1)
+    venv = adapter(config)
+    venv.reset()
+    _, _, dones, infos = venv.step(np.array([LEFT, LEFT]))
+    assert dones.all()
+    assert [info["TimeLimit.truncated"] for info in infos] == [True, True]
+    (records,) = venv.finished
+    assert [(r.truncated, r.delivered, r.collisions) for r in records] == [(True, False, 1), (True, False, 1)]
+    assert infos[0]["terminal_observation"][1, 0, 0] == 1.0  # still on its spawn
+
+
+def test_adapter_is_a_vecenv_that_sb3_wrappers_accept_and_seeding_fixes_every_copy():
+    config = WarehouseConfig.random(6, 7, 3, 0.1, seed=0, random_maps=0.1, observation="channels", max_cycles=8)
+
+    def rollout(seed):
+        venv = VecCheckNan(VecMonitor(adapter(config, n_envs=3, seed=None)), raise_exception=True)
+        venv.seed(seed)
+        rng = np.random.default_rng(0)
+        obs = [venv.reset()]
+        for _ in range(20):
+            o, r, d, infos = venv.step(rng.integers(0, 4, venv.num_envs))
+            assert o.shape == (9, 4, 6, 7) and o.dtype == np.float32 and r.dtype == np.float32
+            assert d.dtype == bool and len(infos) == 9
+            obs.append(o)
+        return venv, np.array(obs)
+
+    venv, a = rollout(5)
+    _, b = rollout(5)
+    _, c = rollout(6)
+    assert isinstance(venv.unwrapped, VecEnv) and venv.num_envs == 9
+    assert all(venv.observation_space.contains(o) for o in a[-1])
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    # copies get their own seeds: their maps (obstacle planes) differ
+    assert not np.array_equal(a[0, 0, 0], a[0, 3, 0])
+    assert venv.unwrapped.seed(5) == [5, 5, 5, 6, 6, 6, 7, 7, 7]
+
+
+def test_adapter_rejects_bad_input():
+    config = lanes()
+    with pytest.raises(ValueError, match="n_envs"):
+        adapter(config, n_envs=0)
+    venv = adapter(config)
+    venv.reset()
+    with pytest.raises(ValueError, match="one action per slot"):
+        venv.step_async(np.array([0, 0, 0]))
+
+
+def test_ppo_trains_end_to_end_and_logs_episodes(tmp_path):
+    learner = SharedPPOLearner(warehouse_env.env(warehouse_env.paper_case(2)), TINY_PPO, seed=0)
+    log = tmp_path / "episodes.csv"
+    learner.learn(timesteps=256, log=log, progress=False)
+    assert learner.timesteps_done == 256
+    with log.open() as f:
+        assert tuple(csv.DictReader(f).fieldnames) == COLUMNS
+    rows = read_log(log)
+    assert len(rows) == 2 * learner.episodes_done > 0
+    assert all(r["truncated"] or r["delivered"] for r in rows)
+    learner.learn(3, log=log, progress=False)  # an episode budget stops at exactly 3 more episodes
+    assert len(read_log(log)) == len(rows) + 2 * 3
+    evaluation = learner.evaluate(2, seed=0)
+    assert len(evaluation) == 4 and set(evaluation[0]) == set(COLUMNS)
+
+
+def test_same_seed_same_first_policy_update():
+    def first_update(seed):
+        learner = SharedPPOLearner(lanes(), dataclasses.replace(TINY_PPO, anneal=False), seed=seed)
+        before = [p.detach().clone() for p in learner.model.policy.parameters()]
+        learner.learn(timesteps=2 * 2 * 32, progress=False)
+        after = [p.detach().clone() for p in learner.model.policy.parameters()]
+        return before, after
+
+    before0, after0 = first_update(0)
+    before0b, after0b = first_update(0)
+    _, after1 = first_update(1)
+    assert any(not np.array_equal(b, a) for b, a in zip(before0, after0))  # it did update
+    for x, y in zip(after0, after0b):
+        np.testing.assert_array_equal(x.numpy(), y.numpy())
+    assert any(not np.array_equal(x, y) for x, y in zip(after0, after1))
+
+
+def test_save_load_predict_gives_identical_actions(tmp_path):
+    env = warehouse_env.env(warehouse_env.paper_case(5))
+    learner = SharedPPOLearner(env, TINY_PPO, seed=0).learn(timesteps=256, progress=False)
+    learner.save(tmp_path / "policy.zip")
+    loaded = SharedPPOLearner.load(tmp_path / "policy.zip", env)
+    rng = np.random.default_rng(0)
+    obs = rng.random((50, 4, 10, 10)).round().astype(np.float32)
+    channels = warehouse_env.env(warehouse_env.paper_case(5, observation="channels"))
+    channels.reset(seed=0)
+    obs[:4] = [channels.observe(a) for a in channels.possible_agents]
+    assert [learner.predict("robot_0", o) for o in obs] == [loaded.predict("robot_0", o) for o in obs]
+    assert loaded.evaluate(1, seed=0) == learner.evaluate(1, seed=0)
+    assert loaded.timesteps_done == learner.timesteps_done and loaded.episodes_done == learner.episodes_done
+    with pytest.raises(ValueError, match="same size"):
+        SharedPPOLearner.load(tmp_path / "policy.zip", warehouse_env.env(lanes()))
+    with pytest.raises(ValueError, match="observation of shape"):
+        learner.predict("robot_0", np.zeros((10, 10)))
+    with pytest.raises(ValueError, match="not a dqn-shared checkpoint"):
+        SharedDQNLearner.load(tmp_path / "policy.zip", env)
+
+
+def test_dqn_option_trains_and_needs_a_timesteps_budget():
+    learner = SharedDQNLearner(lanes(), SharedDQNConfig(n_envs=2, learning_starts=50, batch_size=32, train_max_cycles=10,
+                                                         features_dim=16, hidden=16), seed=0)
+    learner.learn(timesteps=300, progress=False)
+    assert learner.timesteps_done >= 300 and learner.episodes_done > 0
+    assert learner.predict("robot_1", learner.venv.reset()[1]) in range(4)
+    with pytest.raises(ValueError, match="timesteps=N"):
+        learner.learn(10)
+
+
+def test_bad_config_says_what_is_wrong():
+    with pytest.raises(ValueError, match="n_steps"):
+        SharedPPOConfig(n_steps=0)
+    with pytest.raises(TypeError, match="anneal"):
+        SharedPPOConfig(anneal="yes")
+    with pytest.raises(TypeError, match="WarehouseConfig"):
+        SharedPPOLearner("case 5")
+
+
+def test_cli_train_and_evaluate_write_the_common_csv(tmp_path):
+    run, evaluation = tmp_path / "run", tmp_path / "eval"
+    args = ["--case", "1", "--algo", "ppo-shared", "--seed", "0", "--out", str(run), "--episodes", "4",
+            "--quiet", "--n-envs", "2", "--n-steps", "16", "--batch-size", "32", "--hidden", "16"]
+    assert cli_main(["train", *args]) == 0
+    assert cli_main(["evaluate", "--run", str(run), "--episodes", "2", "--out", str(evaluation)]) == 0
+    trained, greedy = read_log(run / "episodes.csv"), read_log(evaluation / "episodes.csv")
+    assert [r["episode"] for r in trained] == [0, 1, 2, 3]
+    assert [r["agent"] for r in greedy] == ["robot_0", "robot_0"]

@@ -1,0 +1,245 @@
+"""The SB3 side of the shared policy: a ``VecEnv`` over copies of a PettingZoo
+parallel env (one slot per robot per copy), and the policy's features extractor.
+
+With the adapter one policy acts for every robot (parameter sharing). Slot ``k * n + i``
+is robot ``possible_agents[i]`` of copy ``k``. Within a copy every live robot
+acts once per ``step``, in the env's turn order, as the parallel API defines.
+
+Episode boundaries, per slot:
+
+* A robot whose episode ends (it delivered, or the copy hit ``max_cycles``)
+  reports ``done=True`` at that very step, with ``info["terminal_observation"]``
+  and ``info["TimeLimit.truncated"]`` (True for a time limit, so SB3
+  bootstraps the value there), and ``info["episode"] = {"r": return, "l":
+  moves}`` for SB3's logger.
+* Robots of the same copy finish at different times. A finished robot's slot
+  then idles until the copy's episode is over: it sees all-zero observations,
+  gets reward 0, its actions are ignored, and it reports ``done=True`` (a
+  terminal, never a truncation) when the copy resets. Its value target there
+  is therefore 0, and idle steps carry ``info["idle"] = True``.
+* A copy resets when no robot is left in its ``agents``; the slots' returned
+  observations are then the first of the new episode, as SB3 expects.
+
+Seeding: ``seed(s)`` (SB3 calls it from ``seed=``) makes copy ``k`` reset with
+seed ``s + k`` at the next :meth:`reset`; later resets continue each copy's own
+generator, so one seed fixes every map, start and trajectory.
+
+Every finished copy episode is kept as a list of
+:class:`~trainers.common.AgentEpisode` in :attr:`finished` (oldest first) for
+the caller to drain, in copy order, so episode logs are deterministic too.
+
+:class:`EgocentricExtractor` is the policy's SB3 features extractor for the
+``"channels"`` observation (see its docstring).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.vec_env import VecEnv
+
+from trainers.common import AgentEpisode
+
+
+class SharedPolicyVecEnv(VecEnv):
+    """``n_envs`` copies of a parallel env, seen by SB3 as ``n_envs * n_robots`` envs.
+
+    Arguments:
+        make_env: zero-argument callable returning a PettingZoo ``ParallelEnv``
+            whose robots all share one observation and one action space
+            (for the warehouse: ``lambda: warehouse_env.parallel_env(config,
+            observation="channels")``).
+        n_envs: number of env copies stepped together.
+        seed: optional seed, as for :meth:`seed`.
+    """
+
+    def __init__(self, make_env: Callable[[], object], n_envs: int = 4, *, seed: int | None = None):
+        if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+            raise ValueError(f"n_envs must be an int >= 1 (the number of env copies), got {n_envs!r}")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
+            raise TypeError(f"seed must be an int or None, got {seed!r}")
+        self.envs = [make_env() for _ in range(n_envs)]
+        first = self.envs[0]
+        self.possible_agents = list(first.possible_agents)
+        obs_space = first.observation_space(self.possible_agents[0])
+        act_space = first.action_space(self.possible_agents[0])
+        for env in self.envs:
+            if list(env.possible_agents) != self.possible_agents:
+                raise ValueError("make_env must return envs with the same possible_agents every time")
+            for agent in self.possible_agents:
+                if env.observation_space(agent) != obs_space or env.action_space(agent) != act_space:
+                    raise ValueError(
+                        f"{agent} has its own observation or action space: a shared policy needs "
+                        "every robot to share one (use observation='channels' or 'local')"
+                    )
+        self.n_robots = len(self.possible_agents)
+        self.n_copies = n_envs
+        self.render_mode = getattr(first, "render_mode", None)
+        super().__init__(n_envs * self.n_robots, obs_space, act_space)
+        self._copy_seeds: list[int | None] = [None] * n_envs
+        if seed is not None:
+            self.seed(seed)
+        self._obs = np.zeros((self.num_envs, *obs_space.shape), dtype=obs_space.dtype)
+        self._actions: np.ndarray | None = None
+        self._records: list[list[AgentEpisode]] = [[] for _ in range(n_envs)]
+        self.finished: list[list[AgentEpisode]] = []
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Make copy ``k`` reset with seed ``seed + k`` at the next :meth:`reset` (None: unseeded)."""
+        self._copy_seeds = [None if seed is None else int(seed) + k for k in range(self.n_copies)]
+        return [s for s in self._copy_seeds for _ in range(self.n_robots)]
+
+    def reset(self) -> np.ndarray:
+        for k in range(self.n_copies):
+            self._reset_copy(k, self._copy_seeds[k])
+        self._copy_seeds = [None] * self.n_copies
+        self._reset_options()
+        return self._obs.copy()
+
+    def _reset_copy(self, k: int, seed: int | None) -> None:
+        observations, _ = self.envs[k].reset(seed=seed)
+        base = k * self.n_robots
+        for i, agent in enumerate(self.possible_agents):
+            self._obs[base + i] = observations[agent]
+            self.reset_infos[base + i] = {}
+        self._records[k] = [AgentEpisode(agent) for agent in self.possible_agents]
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        if actions.shape[:1] != (self.num_envs,):
+            raise ValueError(f"expected one action per slot ({self.num_envs}), got shape {actions.shape}")
+        self._actions = actions
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("call step_async(actions) before step_wait()")
+        actions, self._actions = self._actions, None
+        rewards = np.zeros(self.num_envs, dtype=np.float32)
+        dones = np.zeros(self.num_envs, dtype=bool)
+        infos: list[dict] = [{} for _ in range(self.num_envs)]
+        for k, env in enumerate(self.envs):
+            self._step_copy(k, env, actions, rewards, dones, infos)
+        return self._obs.copy(), rewards, dones, infos
+
+    def _step_copy(self, k, env, actions, rewards, dones, infos) -> None:
+        base = k * self.n_robots
+        slot = {agent: base + i for i, agent in enumerate(self.possible_agents)}
+        live = list(env.agents)
+        observations, step_rewards, terminations, truncations, step_infos = env.step(
+            {agent: int(actions[slot[agent]]) for agent in live}
+        )
+        records = self._records[k]
+        for i, agent in enumerate(self.possible_agents):
+            s = base + i
+            if agent not in step_rewards:
+                self._obs[s] = 0
+                infos[s]["idle"] = True
+                continue
+            record = records[i]
+            reward = float(step_rewards[agent])
+            record.ret += reward
+            record.moves += 1
+            info = step_infos.get(agent, {})
+            if "collisions" in info:
+                record.collisions = info["collisions"]
+            rewards[s] = reward
+            if terminations[agent] or truncations[agent]:
+                record.delivered = bool(terminations[agent])
+                record.truncated = bool(truncations[agent]) and not record.delivered
+                dones[s] = True
+                infos[s]["terminal_observation"] = observations[agent]
+                infos[s]["TimeLimit.truncated"] = record.truncated
+                infos[s]["episode"] = {"r": record.ret, "l": record.moves}
+                self._obs[s] = 0
+            else:
+                self._obs[s] = observations[agent]
+        if not env.agents:
+            for i in range(self.n_robots):
+                s = base + i
+                if not dones[s]:
+                    dones[s] = True
+                    infos[s]["terminal_observation"] = np.zeros_like(self._obs[s])
+                    infos[s]["TimeLimit.truncated"] = False
+            self.finished.append(records)
+            self._reset_copy(k, None)
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    def _slot_envs(self, indices) -> list:
+        if indices is None:
+            indices = range(self.num_envs)
+        elif isinstance(indices, int):
+            indices = [indices]
+        return [self.envs[s // self.n_robots] for s in indices]
+
+    def get_attr(self, attr_name: str, indices=None) -> list:
+        """An attribute of the env copy behind each slot."""
+        return [getattr(env, attr_name) for env in self._slot_envs(indices)]
+
+    def set_attr(self, attr_name: str, value, indices=None) -> None:
+        """Set an attribute on the env copies behind the slots."""
+        for env in self._slot_envs(indices):
+            setattr(env, attr_name, value)
+
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
+        """Call a method of the env copy behind each slot."""
+        return [getattr(env, method_name)(*method_args, **method_kwargs) for env in self._slot_envs(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
+        """Parallel envs are never gymnasium-wrapped: False for every slot."""
+        return [False for _ in self._slot_envs(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """One rgb frame per env copy (needs ``render_mode="rgb_array"``)."""
+        return [env.render() for env in self.envs]
+
+
+class EgocentricExtractor(BaseFeaturesExtractor):
+    """SB3 features of a ``"channels"`` observation, re-centred on the acting robot.
+
+    The obstacle, other-robot and delivery-point planes ``(3, rows, cols)`` are
+    cropped to ``(2 rows - 1, 2 cols - 1)`` around the robot (plane 1 says where
+    it is), cells outside the grid marked as obstacles, flattened, and joined
+    with the delivery point's offset ``(d_row / rows, d_col / cols)`` and its
+    signs; one linear layer with ReLU follows. Nothing depends on the robot's
+    identity or absolute position, only on what it sees around itself, so
+    what is learnt on one map carries over to others.
+    """
+
+    def __init__(self, observation_space: spaces.Box, features_dim: int = 128):
+        super().__init__(observation_space, features_dim)
+        _, rows, cols = observation_space.shape
+        self.rows, self.cols = rows, cols
+        crop = 3 * (2 * rows - 1) * (2 * cols - 1)
+        self.register_buffer("row_span", torch.arange(2 * rows - 1), persistent=False)
+        self.register_buffer("col_span", torch.arange(2 * cols - 1), persistent=False)
+        self.register_buffer("scale", torch.tensor([1.0 / rows, 1.0 / cols]), persistent=False)
+        self.linear = torch.nn.Sequential(torch.nn.Linear(crop + 4, features_dim), torch.nn.ReLU())
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        rows, cols = self.rows, self.cols
+        batch = observations.shape[0]
+        here = observations[:, 1].flatten(1).argmax(1)
+        goal = observations[:, 3].flatten(1).argmax(1)
+        r, c = here // cols, here % cols
+        pad = (cols - 1, cols - 1, rows - 1, rows - 1)
+        planes = torch.stack(
+            [
+                torch.nn.functional.pad(observations[:, 0], pad, value=1.0),
+                torch.nn.functional.pad(observations[:, 2], pad, value=0.0),
+                torch.nn.functional.pad(observations[:, 3], pad, value=0.0),
+            ],
+            dim=1,
+        )
+        row_idx = (r[:, None] + self.row_span)[:, :, None]
+        col_idx = (c[:, None] + self.col_span)[:, None, :]
+        view = planes[torch.arange(batch, device=observations.device)[:, None, None], :, row_idx, col_idx]
+        offset = torch.stack([goal // cols - r, goal % cols - c], dim=1).float()
+        extra = torch.cat([offset * self.scale, torch.sign(offset)], dim=1)
+        return self.linear(torch.cat([view.flatten(1), extra], dim=1))
