@@ -260,6 +260,10 @@ class SharedPolicyLearner:
         from tqdm.auto import tqdm
 
         self.model.tensorboard_log = None if tensorboard is None else str(tensorboard)
+        if tensorboard is None:
+            from stable_baselines3.common.logger import Logger
+
+            self.model.set_logger(Logger(folder=None, output_formats=[]))  # no /tmp/SB3-* folder per run
         self.schedule.remaining = None if episodes is None else 1.0
         bar = tqdm(total=int(budget), desc=f"{self.algorithm} training", unit="ep" if episodes else "step",
                    disable=not progress)
