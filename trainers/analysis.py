@@ -17,6 +17,7 @@ import numpy as np
 
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import shortest_distances
+from warehouse_env.planning import optimal_plan
 
 METRICS = ("return", "moves", "collisions")
 """The per-agent metrics of Table IV, named as the columns of ``episodes.csv``."""
@@ -108,20 +109,14 @@ def optimum_returns(config: WarehouseConfig, *, planner: bool = True) -> tuple[l
 
     Uses the exact joint planner (``warehouse_env.planning.optimal_plan``,
     each robot's return in the plan of the best joint return) when ``planner``
-    is set and the planner is installed; otherwise each robot's
+    is set; otherwise each robot's
     single-robot shortest path of L moves, ``reward_delivered + reward_move *
     (L - 1) + reward_closer * L``: an upper bound that is exact whenever the
     robots need not wait for or detour around each other (8.3 per robot on the
     report's map).
     """
-    planning = None
     if planner:
-        try:
-            planning = importlib.import_module("warehouse_env.planning")
-        except ModuleNotFoundError:
-            planning = None
-    if planning is not None:
-        plan = planning.optimal_plan(config)
+        plan = optimal_plan(config)
         source = "planner" if plan.optimal else f"planner ({plan.kind}, not proven optimal)"
         return [float(plan.returns[a]) for a in config.agents], source
     mask = config.obstacle_mask()

@@ -95,17 +95,31 @@ def _make_env(case: int, reward_closer: float, max_cycles: int):
     return env(paper_case(case, reward_closer=reward_closer, max_cycles=max_cycles))
 
 
-def _summary(rows: list[dict], window: int) -> str:
-    """Per agent: mean return, moves, collisions and delivered over the last ``window`` episodes."""
+def _optimum(env) -> dict[str, float]:
+    """Each robot's return in the exact optimal plan of the env's warehouse."""
+    from warehouse_env.planning import optimal_plan
+
+    return optimal_plan(env.unwrapped.config).returns
+
+
+def _summary(rows: list[dict], window: int, optimum: dict[str, float]) -> str:
+    """Per agent: mean return (and its share of the agent's optimum), moves, collisions, delivered.
+
+    The means are over the last ``window`` episodes; ``optimum`` is each
+    agent's return in the exact planner's optimal joint plan.
+    """
     import numpy as np
 
     agents = list(dict.fromkeys(r["agent"] for r in rows))
     last = max(r["episode"] for r in rows) if rows else -1
-    lines = [f"means over the last {window} episodes (return, moves, collisions, delivered):"]
+    lines = [f"means over the last {window} episodes (return, of optimum, moves, collisions, delivered):"]
     for agent in agents:
         mine = [r for r in rows if r["agent"] == agent and r["episode"] > last - window]
-        means = [float(np.mean([float(r[m]) for r in mine])) for m in ("return", "moves", "collisions", "delivered")]
-        lines.append(f"  {agent}: " + ", ".join(f"{v:.2f}" for v in means))
+        ret, moves, collisions, delivered = (
+            float(np.mean([float(r[m]) for r in mine])) for m in ("return", "moves", "collisions", "delivered"))
+        best = optimum[agent]
+        share = f"{ret / best:.0%} of {best:.2f}" if ret >= 0 < best else f"< 0 (optimum {best:.2f})"
+        lines.append(f"  {agent}: {ret:.2f}, {share}, {moves:.2f}, {collisions:.2f}, {delivered:.2f}")
     if last + 1 > window:
         per_episode = np.zeros(last + 1)
         for r in rows:
@@ -166,7 +180,7 @@ def train(args: argparse.Namespace) -> int:
     config_path.write_text(json.dumps(record, indent=2) + "\n")
     print(f"wrote {log}, {checkpoint}, {config_path}")
     if args.episodes:
-        print(_summary(read_log(log), args.window))
+        print(_summary(read_log(log), args.window, _optimum(env)))
     return 0
 
 
@@ -191,7 +205,7 @@ def evaluate(args: argparse.Namespace) -> int:
     with EpisodeLog(out / LOG_FILE) as log:
         log.write(rows)
     print(f"wrote {out / LOG_FILE}")
-    print(_summary(rows, args.episodes))
+    print(_summary(rows, args.episodes, _optimum(env)))
     return 0
 
 
