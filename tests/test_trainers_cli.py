@@ -6,6 +6,8 @@ import dataclasses
 import json
 import shutil
 import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
@@ -73,9 +75,9 @@ def test_help_documents_every_option():
 
 
 def test_the_installed_command_runs():
-    exe = shutil.which("warehouse-rl")
-    if exe is None:
-        pytest.skip("warehouse-rl is not on PATH (pip install -e . puts it there)")
+    beside = Path(sys.executable).with_name("warehouse-rl")
+    exe = str(beside) if beside.exists() else shutil.which("warehouse-rl")
+    assert exe is not None, "warehouse-rl is not installed: pip install -e . puts it beside python"
     result = subprocess.run([exe, "train", "--help"], capture_output=True, text=True, check=True)
     assert "--reward-closer" in result.stdout
 
