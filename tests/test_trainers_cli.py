@@ -9,11 +9,15 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+import warehouse_env
 from trainers.cli import build_parser, main
 from trainers.common import COLUMNS, read_log
+from trainers.dqn import DQNLearner
 from trainers.registry import ALGORITHMS
+from warehouse_env import paper_case
 
 
 def train(out, *extra):
@@ -55,6 +59,19 @@ def test_reward_closer_shapes_the_returns(tmp_path):
     plain, shaped = (read_log(tmp_path / name / "episodes.csv") for name in ("plain", "shaped"))
     assert json.loads((tmp_path / "shaped" / "config.json").read_text())["reward_closer"] == 0.5
     assert [r["return"] for r in plain] != [r["return"] for r in shaped]
+
+
+def test_observation_option_reaches_the_env_of_training_and_evaluation(tmp_path):
+    run = tmp_path / "channels"
+    assert main(["train", "--case", "3", "--algo", "dqn", "--episodes", "2", "--out", str(run), "--quiet",
+                 "--max-cycles", "20", "--observation", "channels"]) == 0
+    record = json.loads((run / "config.json").read_text())
+    assert record["observation"] == "channels"
+    weights = DQNLearner.load(run / record["checkpoint"], warehouse_env.env(paper_case(3, observation="channels")))
+    assert weights.predict("robot_0", np.zeros((4, 10, 10), dtype=np.float32)) in range(4)
+    assert main(["evaluate", "--run", str(run), "--episodes", "1", "--out", str(tmp_path / "eval")]) == 0
+    with pytest.raises(Exception, match="shape|size"):
+        DQNLearner.load(run / record["checkpoint"], warehouse_env.env(paper_case(3)))
 
 
 def _help(command: str) -> str:

@@ -168,7 +168,7 @@ def reproduce(args: argparse.Namespace) -> int:
         (case, algorithm): [
             RunSpec(
                 algorithm=algorithm,
-                env_config=paper_case(case, max_cycles=args.max_cycles),
+                env_config=paper_case(case, max_cycles=args.max_cycles, observation=args.observation),
                 learner_config=configs[algorithm],
                 seed=args.seed + s,
                 episodes=args.episodes,
@@ -203,6 +203,7 @@ def reproduce(args: argparse.Namespace) -> int:
         "episodes": args.episodes,
         "window": args.window,
         "max_cycles": args.max_cycles,
+        "observation": args.observation,
         "seeds": [spec.seed for spec in specs[plan[0]]],
         "jobs": args.jobs,
         "seconds": round(time.perf_counter() - start, 1),
@@ -225,6 +226,9 @@ def add_run_options(parser: argparse.ArgumentParser, *, seeds: int, out: str) ->
                         help="episodes at the end of each run averaged (default: %(default)s)")
     parser.add_argument("--max-cycles", type=int, default=WarehouseConfig().max_cycles,
                         help="cycles after which an episode is truncated (default: %(default)s)")
+    parser.add_argument("--observation", choices=("paper", "channels", "local"), default="paper",
+                        help="what each robot sees: paper, the report's 0/1/2/3 grid; channels, one-hot planes "
+                             "(see warehouse-rl train --help) (default: %(default)s)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: %(default)s)")
     parser.add_argument("--out", default=out, help="output folder (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -89,10 +89,10 @@ def _learner_options(algorithm: str, preset: str, overrides: dict) -> dict:
     return {**presets.preset_options(preset, algorithm), **overrides}
 
 
-def _make_env(case: int, reward_closer: float, max_cycles: int):
+def _make_env(case: int, reward_closer: float, max_cycles: int, observation: str):
     from warehouse_env import env, paper_case
 
-    return env(paper_case(case, reward_closer=reward_closer, max_cycles=max_cycles))
+    return env(paper_case(case, reward_closer=reward_closer, max_cycles=max_cycles, observation=observation))
 
 
 def _optimum(env) -> dict[str, float]:
@@ -155,7 +155,7 @@ def train(args: argparse.Namespace) -> int:
         saved = json.loads(config_path.read_text())
         if saved["algo"] != args.algo:
             raise ValueError(f"--resume: {out} holds a {saved['algo']} run, not {args.algo}; pass --algo {saved['algo']}")
-        env = _make_env(saved["case"], saved["reward_closer"], saved["max_cycles"])
+        env = _make_env(saved["case"], saved["reward_closer"], saved["max_cycles"], saved["observation"])
         learner = cls.load(checkpoint, env)
         record = {**saved, "episodes": saved["episodes"] + args.episodes}
     else:
@@ -163,11 +163,12 @@ def train(args: argparse.Namespace) -> int:
             raise ValueError(f"{out} already holds a run: pass --resume to continue it, --force to overwrite it, "
                              "or another --out")
         options = _learner_options(args.algo, args.preset, _overrides(args))
-        env = _make_env(args.case, args.reward_closer, args.max_cycles)
+        env = _make_env(args.case, args.reward_closer, args.max_cycles, args.observation)
         learner = cls.from_options(env, options, seed=args.seed)
         record = {
             "algo": args.algo, "case": args.case, "episodes": args.episodes, "seed": args.seed,
             "preset": args.preset, "reward_closer": args.reward_closer, "max_cycles": args.max_cycles,
+            "observation": args.observation,
             "options": _overrides(args), "config": dataclasses.asdict(learner.config),
             "checkpoint": checkpoint.name,
         }
@@ -198,7 +199,7 @@ def evaluate(args: argparse.Namespace) -> int:
                                 "give the --out folder of warehouse-rl train")
     saved = json.loads(config_path.read_text())
     cls = learner_class(saved["algo"])
-    env = _make_env(saved["case"], saved["reward_closer"], saved["max_cycles"])
+    env = _make_env(saved["case"], saved["reward_closer"], saved["max_cycles"], saved["observation"])
     learner = cls.load(run / saved["checkpoint"], env)
     rows = learner.evaluate(args.episodes, seed=args.seed)
     out = Path(args.out) if args.out is not None else run / "evaluation"
@@ -239,6 +240,11 @@ def register(subparsers) -> None:
                              "(default: %(default)s)")
     parser.add_argument("--max-cycles", type=int, default=500,
                         help="an episode is truncated after this many cycles (default: %(default)s)")
+    parser.add_argument("--observation", choices=("paper", "channels", "local"), default="paper",
+                        help="what each robot sees (warehouse_env's observation modes): paper, the report's 0/1/2/3 "
+                             "grid; channels, one-hot planes (obstacles, self, other robots, own delivery point), "
+                             "with which independent DQN learns the four-robot cases (docs/results.md); local, "
+                             "an egocentric window (default: %(default)s)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its checkpoint for --episodes more episodes, appending "
                              "to its episodes.csv (its case, algorithm and options are kept)")
