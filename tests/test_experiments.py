@@ -175,6 +175,17 @@ def test_sweep_runs_a_two_point_grid(tmp_path):
     assert "gamma" in (out / "sweep.md").read_text()
 
 
+def test_sweep_trains_on_the_observation_asked_for(tmp_path):
+    logs = {}
+    for observation in ("paper", "channels"):
+        out = tmp_path / observation
+        assert main(["sweep", "--algo", "dqn", "--case", "3", "--grid", "hidden=8", "--seeds", "1",
+                     "--episodes", "2", "--window", "2", "--max-cycles", "15", "--jobs", "1", "--out", str(out),
+                     "--quiet", "--observation", observation]) == 0
+        logs[observation] = (out / "point0" / "seed0" / "episodes.csv").read_text()
+    assert logs["paper"] != logs["channels"]
+
+
 def test_sweep_rejects_a_field_the_trainer_does_not_have(tmp_path, capsys):
     assert main(["sweep", "--algo", "q", "--grid", "no_such_field=1,2", "--out", str(tmp_path / "s")]) == 2
     assert "not a field of" in capsys.readouterr().err

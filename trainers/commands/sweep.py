@@ -160,7 +160,7 @@ def sweep(args: argparse.Namespace) -> int:
     grid = parse_grid(args.grid, base)
     points = grid_points(grid)
     configs = [dataclasses.replace(base, **point) for point in points]
-    env_config = paper_case(args.case, max_cycles=args.max_cycles)
+    env_config = paper_case(args.case, max_cycles=args.max_cycles, observation=args.observation)
     out = Path(args.out)
     specs = [
         [
