@@ -68,14 +68,17 @@ def score(learner: SharedPolicyLearner, configs: list[WarehouseConfig]) -> dict:
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rows", type=int, default=10)
-    parser.add_argument("--cols", type=int, default=10)
-    parser.add_argument("--robots", type=int, default=4)
-    parser.add_argument("--density", type=float, default=0.1)
-    parser.add_argument("--max-cycles", type=int, default=100, help="episode limit, training and evaluation")
-    parser.add_argument("--timesteps", type=int, default=600_000, help="training budget in robot steps")
-    parser.add_argument("--maps", type=int, default=200, help="held-out maps to evaluate on")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--rows", type=int, default=10, help="grid rows of every map (default: %(default)s)")
+    parser.add_argument("--cols", type=int, default=10, help="grid columns of every map (default: %(default)s)")
+    parser.add_argument("--robots", type=int, default=4, help="robots on every map (default: %(default)s)")
+    parser.add_argument("--density", type=float, default=0.1,
+                        help="share of the cells that are shelves on the random maps (default: %(default)s)")
+    parser.add_argument("--max-cycles", type=int, default=100, help="episode limit, training and evaluation (default: %(default)s)")
+    parser.add_argument("--timesteps", type=int, default=600_000, help="training budget in robot steps (default: %(default)s)")
+    parser.add_argument("--maps", type=int, default=200, help="held-out maps to evaluate on (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seeds the policy and the training maps; held-out maps never depend on it "
+                             "(default: %(default)s)")
     parser.add_argument("--save", help="write the trained policy here")
     parser.add_argument("--load", help="evaluate this saved policy instead of training one")
     parser.add_argument("--quick", action="store_true", help="2 robots, 20k steps, 10 maps: a smoke run")

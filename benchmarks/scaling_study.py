@@ -13,8 +13,9 @@ that does not get there by the cap counts as "not reached". A run stops
 training at the first check (every 25 episodes) after it got there. The median over
 seeds is reported (not reached if most seeds do not reach it).
 
-Both trainers use the same named preset (``--preset``, default ``tuned``) so
-that the comparison is between the methods, not between settings.
+Both trainers use the same named preset (``--preset``, default ``tuned``),
+each with the observation mode the preset trains it on (``tuned``: the
+report's grid for Q-learning, the one-hot ``"channels"`` planes for DQN).
 
 Run: ``python benchmarks/scaling_study.py [--quick] [--out DIR] [--jobs 2]``.
 ``--quick``: grids 10 and 16, 1, 2 and 4 robots, one seed, a cap of 300 episodes.
@@ -25,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import statistics
 import time
 from pathlib import Path
@@ -33,7 +35,7 @@ from trainers.analysis import episodes_to_reach, optimum_returns, pyplot
 from trainers.commands.reproduce import parse_int_list
 from trainers.common import read_log
 from trainers.experiments import RunSpec, run_all
-from trainers.presets import learner_config
+from trainers.presets import learner_config, preset_observation
 from warehouse_env.config import WarehouseConfig
 
 TARGET = 0.95
@@ -129,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, default=2, help="seeds per point (default: %(default)s)")
     parser.add_argument("--cap", type=int, default=1000, help="training episodes per run (default: %(default)s)")
     parser.add_argument("--window", type=int, default=20, help="trailing mean window (default: %(default)s)")
+    parser.add_argument("--max-cycles", type=int, default=WarehouseConfig().max_cycles,
+                        help="cycles after which an episode is truncated (default: %(default)s)")
     parser.add_argument("--preset", choices=("paper", "tuned"), default="tuned", help="learner settings")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: %(default)s)")
     parser.add_argument("--out", default="results/scaling", help="output folder (default: %(default)s)")
@@ -141,16 +145,18 @@ def main(argv: list[str] | None = None) -> int:
     algorithms = [a.strip() for a in args.algos.split(",") if a.strip()]
     if not set(algorithms) <= {"q", "dqn"} or not algorithms:
         raise SystemExit(f"--algos takes q and/or dqn, got {args.algos!r}")
-    if args.seeds < 1 or args.cap < 1 or args.window < 1:
-        raise SystemExit("--seeds, --cap and --window must be at least 1")
-    layouts = {(g, n): opposite_layout(g, n) for g in grids for n in robots}
+    if min(args.seeds, args.cap, args.window, args.max_cycles) < 1:
+        raise SystemExit("--seeds, --cap, --window and --max-cycles must be at least 1")
+    layouts = {(g, n): opposite_layout(g, n, max_cycles=args.max_cycles) for g in grids for n in robots}
     configs = {a: learner_config(args.preset, a) for a in algorithms}
+    observations = {a: preset_observation(args.preset, a) for a in algorithms}
     out = Path(args.out)
     points = [(g, n, a) for g in grids for n in robots for a in algorithms]
     targets = {key: TARGET * statistics.mean(optimum_returns(config, planner=False)[0])
                for key, config in layouts.items()}
     specs = {
-        p: [RunSpec(algorithm=p[2], env_config=layouts[p[:2]], learner_config=configs[p[2]], seed=s,
+        p: [RunSpec(algorithm=p[2], env_config=dataclasses.replace(layouts[p[:2]], observation=observations[p[2]]),
+                    learner_config=configs[p[2]], seed=s,
                     episodes=args.cap, out=out / f"{p[0]}x{p[0]}-{p[1]}robots-{p[2]}" / f"seed{s}",
                     window=args.window, stop_at=targets[p[:2]])
             for s in range(args.seeds)]
@@ -172,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
             per_seed = ";".join("none" if v is None else str(v) for v in r["episodes"])
             writer.writerow([r["grid"], r["robots"], r["algorithm"], round(r["optimum"], 3), r["median"], per_seed])
     title = (f"episodes to {TARGET:.0%} of the optimum (trailing {args.window}), preset {args.preset}, "
-             f"{args.seeds} seed(s), cap {args.cap}")
+             f"{args.seeds} seed(s), cap {args.cap}, {args.max_cycles} cycles")
     table = markdown(rows, args.cap)
     (out / "scaling.md").write_text(f"# Scaling study: {title}\n\n{table}")
     plot(rows, out / "scaling.png", cap=args.cap, title=title)

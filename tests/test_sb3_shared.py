@@ -25,7 +25,7 @@ from trainers.sb3_shared import (  # noqa: E402
     SharedPPOConfig,
     SharedPPOLearner,
 )
-from trainers.vec_env import SharedPolicyVecEnv  # noqa: E402
+from trainers.vec_env import DeliveryPotential, SharedPolicyVecEnv  # noqa: E402
 from warehouse_env.config import WarehouseConfig  # noqa: E402
 
 RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
@@ -136,6 +136,43 @@ def test_adapter_is_a_vecenv_that_sb3_wrappers_accept_and_seeding_fixes_every_co
     # copies get their own seeds: their maps (obstacle planes) differ
     assert not np.array_equal(a[0, 0, 0], a[0, 3, 0])
     assert venv.unwrapped.seed(5) == [5, 5, 5, 6, 6, 6, 7, 7, 7]
+
+
+DETOUR = """
+A # a
+. . .
+"""
+"""robot_0's delivery point is two cells to its right, but the shelf makes the way four moves long."""
+
+
+def test_delivery_potential_counts_the_moves_around_shelves():
+    env = warehouse_env.parallel_env(WarehouseConfig.from_ascii(DETOUR, observation="channels"))
+    observations, _ = env.reset(seed=0)
+    phi = DeliveryPotential(0.5)
+    assert phi(observations["robot_0"]) == pytest.approx(-0.5 * 4)
+    observations, *_ = env.step({"robot_0": DOWN})
+    assert phi(observations["robot_0"]) == pytest.approx(-0.5 * 3)
+
+
+def test_shaping_adds_gamma_phi_next_minus_phi_and_keeps_the_env_rewards_in_the_records():
+    config = WarehouseConfig.from_ascii(DETOUR, observation="channels")
+    gamma, scale = 0.9, 0.5
+    venv = SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(config), 1, seed=0,
+                              potential=DeliveryPotential(scale), gamma=gamma)
+    plain = adapter(config)
+    venv.reset(), plain.reset()
+    moves = [RIGHT, DOWN, RIGHT, RIGHT, UP]   # blocked by the shelf (distance stays 4), then 3, 2, 1, delivered
+    distances = [4, 4, 3, 2, 1, 0]
+    for t, move in enumerate(moves):
+        _, shaped, done, _ = venv.step(np.array([move]))
+        _, reward, _, _ = plain.step(np.array([move]))
+        after = 0.0 if t == len(moves) - 1 else -scale * distances[t + 1]
+        assert shaped[0] == pytest.approx(reward[0] + gamma * after + scale * distances[t])
+    assert done[0]
+    (records,) = venv.finished
+    (plain_records,) = plain.finished
+    assert records[0].row(0) == plain_records[0].row(0)
+    assert records[0].ret == pytest.approx(-2.0 - 0.3 + 10.0)
 
 
 def test_adapter_rejects_bad_input():

@@ -74,6 +74,20 @@ def test_observation_option_reaches_the_env_of_training_and_evaluation(tmp_path)
         DQNLearner.load(run / record["checkpoint"], warehouse_env.env(paper_case(3)))
 
 
+@pytest.mark.parametrize(("preset", "algo", "given", "expected"), [
+    ("tuned", "dqn", None, "channels"),
+    ("tuned", "q", None, "paper"),
+    ("paper", "dqn", None, "paper"),
+    ("tuned", "dqn", "paper", "paper"),
+])
+def test_the_preset_names_the_observation_unless_one_is_given(tmp_path, preset, algo, given, expected):
+    run = tmp_path / "run"
+    extra = [] if given is None else ["--observation", given]
+    assert main(["train", "--case", "3", "--algo", algo, "--preset", preset, "--episodes", "1", "--out", str(run),
+                 "--quiet", "--max-cycles", "5", *extra]) == 0
+    assert json.loads((run / "config.json").read_text())["observation"] == expected
+
+
 def _help(command: str) -> str:
     sub = build_parser()._subparsers._group_actions[0].choices[command]
     for action in sub._actions:

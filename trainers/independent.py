@@ -273,26 +273,28 @@ class IndependentLearner:
 
     def _episode(self, seed: int | None) -> EpisodeStats:
         """One training episode of the AEC loop (see the module docstring)."""
-        env, index = self.env, self._index
+        env, index, starts = self.env, self._index, self._action_start
         env.reset(seed=seed)
         stats = EpisodeStats(self.agents)
         n = len(self.agents)
         last_obs: list = [None] * n
         last_action = [-1] * n
+        last, step, observed, acted = env.last, env.step, stats.observed, stats.acted
+        transition, explore = self._transition, self._explore
         for agent in env.agent_iter():
-            obs, reward, termination, truncation, info = env.last()
-            stats.observed(agent, reward, termination, truncation, info)
+            obs, reward, termination, truncation, info = last()
+            observed(agent, reward, termination, truncation, info)
             i = index[agent]
             if last_obs[i] is not None:
-                self._transition(i, last_obs[i], last_action[i], float(reward), obs, bool(termination))
+                transition(i, last_obs[i], last_action[i], float(reward), obs, bool(termination))
             if termination or truncation:
                 last_obs[i] = None
-                env.step(None)
+                step(None)
                 continue
-            action = self._explore(i, obs)
+            action = explore(i, obs)
             last_obs[i], last_action[i] = obs, action
-            stats.acted(agent)
-            env.step(action + self._action_start[i])
+            acted(agent)
+            step(action + starts[i])
         self._flush()
         return stats
 

@@ -3,7 +3,9 @@
 A preset is a mapping of config fields over the config's defaults; the
 defaults are the report's values, so ``"paper"`` is empty. ``"tuned"`` holds
 the settings measured to learn the report's five cases well (the commands and
-figures are in ``docs/trainers.md``).
+figures are in ``docs/results.md``). A preset may also name the env's
+observation mode an algorithm trains on (:data:`OBSERVATIONS`): ``"tuned"``
+independent DQN sees the one-hot ``"channels"`` planes.
 """
 
 from __future__ import annotations
@@ -19,11 +21,27 @@ PRESETS = MappingProxyType({
     "tuned": MappingProxyType({
         "q": MappingProxyType({"alpha": 0.5, "gamma": 0.95, "init": "zeros", "epsilon_decay": 0.999,
                                "epsilon_min": 0.0}),
-        "dqn": MappingProxyType({"gamma": 0.99, "hidden": 64, "target_sync": 500, "epsilon_min": 0.001}),
+        "dqn": MappingProxyType({"epsilon_decay": 0.9995, "epsilon_min": 0.001}),
         "ppo-shared": MappingProxyType({}), "dqn-shared": MappingProxyType({}),
     }),
 })
 """Preset name -> algorithm -> config fields that differ from the defaults."""
+
+OBSERVATIONS = MappingProxyType({
+    "paper": MappingProxyType({}),
+    "tuned": MappingProxyType({"dqn": "channels"}),
+})
+"""Preset name -> algorithm -> the env's observation mode it trains on when none is given
+(``"paper"``, the report's grid, where the preset names none). The shared-policy
+learners always switch the env to ``"channels"`` themselves."""
+
+
+def preset_observation(preset: str, algorithm: str, observation: str | None = None) -> str:
+    """``observation`` if given, else the one the named preset trains ``algorithm`` on."""
+    if observation is not None:
+        return observation
+    preset_options(preset, algorithm)
+    return OBSERVATIONS[preset].get(algorithm, "paper")
 
 
 def preset_options(preset: str, algorithm: str) -> dict:

@@ -64,10 +64,19 @@ class SharedConfig:
     """Width of both hidden layers of the policy and value heads (PPO) or of the Q head (DQN)."""
     batch_size: int = 256
     """Minibatch size."""
+    shaping: float = 0.5
+    """Reward shaping during training: each move earns ``phi(s') - phi(s)`` on
+    top of the env's reward, with ``phi`` minus ``shaping`` times the moves left
+    to the delivery point around the shelves
+    (:class:`~trainers.vec_env.DeliveryPotential`): ``+shaping`` for a move
+    closer, ``-shaping`` for one away, 0 for a blocked one. Episode logs keep the
+    env's rewards. 0: off. See docs/shared_policy.md for why the difference is
+    not discounted."""
 
     def __post_init__(self):
         for name in ("n_envs", "train_max_cycles", "features_dim", "hidden", "batch_size"):
             check_int(name, getattr(self, name), minimum=1)
+        check_number("shaping", self.shaping, low=0.0, high=100.0)
         check_number("alpha", self.alpha, low=0.0, high=1.0)
         check_number("gamma", self.gamma, low=0.0, high=1.0)
         if self.alpha == 0.0:
@@ -193,7 +202,7 @@ class SharedPolicyLearner:
     def __init__(self, env, config: SharedConfig | None = None, *, seed: int = 0):
         import torch
 
-        from trainers.vec_env import SharedPolicyVecEnv
+        from trainers.vec_env import DeliveryPotential, SharedPolicyVecEnv
 
         config = self.Config() if config is None else config
         if not isinstance(config, self.Config):
@@ -208,7 +217,9 @@ class SharedPolicyLearner:
         train_config = dataclasses.replace(
             self.env_config, max_cycles=min(self.env_config.max_cycles, config.train_max_cycles)
         )
-        self.venv = SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(train_config), config.n_envs, seed=self.seed)
+        potential = DeliveryPotential(config.shaping) if config.shaping > 0 else None
+        self.venv = SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(train_config), config.n_envs, seed=self.seed,
+                                       potential=potential, gamma=1.0)
         self.schedule = _Anneal(config.alpha, config.anneal)
         self.model = self._make_model(self._policy_kwargs())
         self._eval_env = None

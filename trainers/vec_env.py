@@ -20,6 +20,15 @@ Episode boundaries, per slot:
 * A copy resets when no robot is left in its ``agents``; the slots' returned
   observations are then the first of the new episode, as SB3 expects.
 
+Shaping (optional): with a ``potential`` function ``phi(observation)`` the
+rewards SB3 sees are ``r + gamma * phi(s') - phi(s)``, with ``phi = 0``
+after a delivery; the episode records keep the env's own rewards. With the
+learner's discount as ``gamma`` this is potential-based shaping (Ng, Harada
+and Russell 1999), which leaves the optimal policy unchanged; with the
+default ``gamma=1`` it is the plain difference of potentials.
+:class:`DeliveryPotential` is the warehouse's: minus the moves to the
+delivery point around the shelves.
+
 Seeding: ``seed(s)`` (SB3 calls it from ``seed=``) makes copy ``k`` reset with
 seed ``s + k`` at the next :meth:`reset`; later resets continue each copy's own
 generator, so one seed fixes every map, start and trajectory.
@@ -43,6 +52,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv
 
 from trainers.common import AgentEpisode
+from warehouse_env.core import shortest_distances
 
 
 class SharedPolicyVecEnv(VecEnv):
@@ -55,11 +65,18 @@ class SharedPolicyVecEnv(VecEnv):
             observation="channels")``).
         n_envs: number of env copies stepped together.
         seed: optional seed, as for :meth:`seed`.
+        potential: optional ``phi(observation) -> float`` for potential-based
+            reward shaping (see the module docstring); None: the env's rewards.
+        gamma: the discount of the shaping term (1: the plain difference).
     """
 
-    def __init__(self, make_env: Callable[[], object], n_envs: int = 4, *, seed: int | None = None):
+    def __init__(self, make_env: Callable[[], object], n_envs: int = 4, *, seed: int | None = None,
+                 potential: Callable[[np.ndarray], float] | None = None, gamma: float = 1.0):
         if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
             raise ValueError(f"n_envs must be an int >= 1 (the number of env copies), got {n_envs!r}")
+        if potential is not None and not callable(potential):
+            raise TypeError(f"potential must be a callable phi(observation) -> float or None, got {potential!r}")
+        self.potential, self.gamma = potential, float(gamma)
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
             raise TypeError(f"seed must be an int or None, got {seed!r}")
         self.envs = [make_env() for _ in range(n_envs)]
@@ -146,6 +163,9 @@ class SharedPolicyVecEnv(VecEnv):
             info = step_infos.get(agent, {})
             if "collisions" in info:
                 record.collisions = info["collisions"]
+            if self.potential is not None:
+                after = 0.0 if terminations[agent] else self.potential(observations[agent])
+                reward += self.gamma * after - self.potential(self._obs[s])
             rewards[s] = reward
             if terminations[agent] or truncations[agent]:
                 record.delivered = bool(terminations[agent])
@@ -198,6 +218,32 @@ class SharedPolicyVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         """One rgb frame per env copy (needs ``render_mode="rgb_array"``)."""
         return [env.render() for env in self.envs]
+
+
+class DeliveryPotential:
+    """``phi(observation) = -scale * moves from the robot to its delivery point`` around the shelves.
+
+    Reads a ``"channels"`` observation (plane 0 shelves, 1 the robot, 3 its
+    delivery point); other robots are ignored (the single-robot distance).
+    Distance maps are cached per shelf layout and delivery point, up to
+    ``cache_size`` of them (random maps bring new ones every episode).
+    """
+
+    def __init__(self, scale: float, cache_size: int = 4096):
+        self.scale, self.cache_size = float(scale), int(cache_size)
+        self._distances: dict[tuple[bytes, int], np.ndarray] = {}
+
+    def __call__(self, observation: np.ndarray) -> float:
+        shelves = observation[0] > 0.5
+        goal = int(observation[3].argmax())
+        key = (np.packbits(shelves).tobytes(), goal)
+        distances = self._distances.get(key)
+        if distances is None:
+            if len(self._distances) >= self.cache_size:
+                self._distances.clear()
+            distances = shortest_distances(shelves, divmod(goal, shelves.shape[1])).ravel()
+            self._distances[key] = distances
+        return -self.scale * max(int(distances[int(observation[1].argmax())]), 0)
 
 
 class EgocentricExtractor(BaseFeaturesExtractor):

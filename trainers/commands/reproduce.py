@@ -27,7 +27,7 @@ from trainers.analysis import (
 )
 from trainers.common import read_log
 from trainers.experiments import RunSpec, check_jobs, finished_result, run_all
-from trainers.presets import learner_config
+from trainers.presets import learner_config, preset_observation
 from warehouse_env.config import WarehouseConfig, paper_case
 
 DEFAULT_SEEDS = 2
@@ -164,11 +164,12 @@ def reproduce(args: argparse.Namespace) -> int:
     out = Path(args.out)
     plan = run_plan(cases, args.trainer)
     configs = {algorithm: learner_config(args.preset, algorithm) for _, algorithm in plan}
+    observations = {algorithm: preset_observation(args.preset, algorithm, args.observation) for _, algorithm in plan}
     specs = {
         (case, algorithm): [
             RunSpec(
                 algorithm=algorithm,
-                env_config=paper_case(case, max_cycles=args.max_cycles, observation=args.observation),
+                env_config=paper_case(case, max_cycles=args.max_cycles, observation=observations[algorithm]),
                 learner_config=configs[algorithm],
                 seed=args.seed + s,
                 episodes=args.episodes,
@@ -203,7 +204,7 @@ def reproduce(args: argparse.Namespace) -> int:
         "episodes": args.episodes,
         "window": args.window,
         "max_cycles": args.max_cycles,
-        "observation": args.observation,
+        "observation": observations,
         "seeds": [spec.seed for spec in specs[plan[0]]],
         "jobs": args.jobs,
         "seconds": round(time.perf_counter() - start, 1),
@@ -226,9 +227,10 @@ def add_run_options(parser: argparse.ArgumentParser, *, seeds: int, out: str) ->
                         help="episodes at the end of each run averaged (default: %(default)s)")
     parser.add_argument("--max-cycles", type=int, default=WarehouseConfig().max_cycles,
                         help="cycles after which an episode is truncated (default: %(default)s)")
-    parser.add_argument("--observation", choices=("paper", "channels", "local"), default="paper",
+    parser.add_argument("--observation", choices=("paper", "channels", "local"), default=None,
                         help="what each robot sees: paper, the report's 0/1/2/3 grid; channels, one-hot planes "
-                             "(see warehouse-rl train --help) (default: %(default)s)")
+                             "(see warehouse-rl train --help) (default: the --preset's, i.e. paper, except "
+                             "channels for DQN under --preset tuned)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: %(default)s)")
     parser.add_argument("--out", default=out, help="output folder (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -25,7 +25,7 @@ import numpy as np
 from trainers.analysis import optimum_returns, pyplot, reached_optimum, spread
 from trainers.commands.reproduce import add_run_options, check_run_options
 from trainers.experiments import RunSpec, run_all
-from trainers.presets import learner_config
+from trainers.presets import learner_config, preset_observation
 from warehouse_env.config import paper_case
 
 GOAL_FRACTION = 8.1 / 8.3
@@ -160,6 +160,7 @@ def sweep(args: argparse.Namespace) -> int:
     grid = parse_grid(args.grid, base)
     points = grid_points(grid)
     configs = [dataclasses.replace(base, **point) for point in points]
+    args.observation = preset_observation(args.preset, args.algo, args.observation)
     env_config = paper_case(args.case, max_cycles=args.max_cycles, observation=args.observation)
     out = Path(args.out)
     specs = [

@@ -162,7 +162,10 @@ def train(args: argparse.Namespace) -> int:
         if config_path.exists() and not args.force:
             raise ValueError(f"{out} already holds a run: pass --resume to continue it, --force to overwrite it, "
                              "or another --out")
+        from trainers.presets import preset_observation
+
         options = _learner_options(args.algo, args.preset, _overrides(args))
+        args.observation = preset_observation(args.preset, args.algo, args.observation)
         env = _make_env(args.case, args.reward_closer, args.max_cycles, args.observation)
         learner = cls.from_options(env, options, seed=args.seed)
         record = {
@@ -240,11 +243,12 @@ def register(subparsers) -> None:
                              "(default: %(default)s)")
     parser.add_argument("--max-cycles", type=int, default=500,
                         help="an episode is truncated after this many cycles (default: %(default)s)")
-    parser.add_argument("--observation", choices=("paper", "channels", "local"), default="paper",
+    parser.add_argument("--observation", choices=("paper", "channels", "local"), default=None,
                         help="what each robot sees (warehouse_env's observation modes): paper, the report's 0/1/2/3 "
                              "grid; channels, one-hot planes (obstacles, self, other robots, own delivery point), "
                              "with which independent DQN learns the four-robot cases (docs/results.md); local, "
-                             "an egocentric window (default: %(default)s)")
+                             "an egocentric window (default: the --preset's, i.e. paper, except channels for "
+                             "--algo dqn --preset tuned)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its checkpoint for --episodes more episodes, appending "
                              "to its episodes.csv (its case, algorithm and options are kept)")
