@@ -10,7 +10,10 @@ preset (case 5: the 10x10 map with 4 robots; on a larger training grid it is
 embedded in the top-left corner with every other cell a shelf, so the
 policy's observation shape is kept and the task is unchanged).
 
-For each map set it prints the success rate (every robot delivered), the
+Each map is played once with greedy actions and once with actions drawn from
+the policy (PPO's own way of acting; torch's generator seeded with
+``SAMPLING_SEED`` before each map set). For each map set and way of acting it
+prints the success rate (every robot delivered), the
 optimality fraction (sum of the robots' returns over the map's optimum bound,
 the sum of single-robot optima from ``warehouse_env.planning.upper_bound``,
 averaged over maps) and collisions per robot per episode. An untrained policy
@@ -36,6 +39,8 @@ from warehouse_env.planning import upper_bound
 
 HELD_OUT_SEED = 1_000_000
 """Held-out map ``j`` is ``WarehouseConfig.random(..., seed=HELD_OUT_SEED + j)``."""
+SAMPLING_SEED = 0
+"""Seeds torch's generator before each map set is played with sampled actions."""
 
 
 def embedded_preset(rows: int, cols: int, max_cycles: int) -> WarehouseConfig:
@@ -50,11 +55,12 @@ def embedded_preset(rows: int, cols: int, max_cycles: int) -> WarehouseConfig:
     )
 
 
-def score(learner: SharedPolicyLearner, configs: list[WarehouseConfig]) -> dict:
-    """Greedy episode on each map: success rate, optimality fraction, collisions per robot."""
+def score(learner: SharedPolicyLearner, configs: list[WarehouseConfig], deterministic: bool = True) -> dict:
+    """One episode on each map, greedy or with sampled actions: success rate, optimality fraction, collisions."""
     successes, fractions, collisions = [], [], []
+    learner.seed_sampling(SAMPLING_SEED)
     for config in configs:
-        rows = evaluate_policy(learner, warehouse_env.env(config), 1, seed=0)
+        rows = evaluate_policy(learner, warehouse_env.env(config), 1, seed=0, deterministic=deterministic)
         successes.append(all(r["delivered"] for r in rows))
         fractions.append(sum(r["return"] for r in rows) / upper_bound(config).total_return)
         collisions.append(np.mean([r["collisions"] for r in rows]))
@@ -116,13 +122,14 @@ def main(argv=None) -> None:
     print(f"shared PPO policy on {args.rows}x{args.cols}, {args.robots} robots, density {args.density}, "
           f"a new map every episode, seed {args.seed}: {how}")
     print()
-    print("| maps | policy | n | success rate | optimality fraction | collisions / robot |")
-    print("|---|---|---|---|---|---|")
+    print("| maps | policy | actions | n | success rate | optimality fraction | collisions / robot |")
+    print("|---|---|---|---|---|---|---|")
     for name, configs in map_sets.items():
         for label, policy in (("untrained", untrained), ("trained", learner)):
-            s = score(policy, configs)
-            print(f"| {name} | {label} | {s['maps']} | {s['success']:.1%} | {s['optimality']:.3f} | "
-                  f"{s['collisions']:.2f} |")
+            for actions, deterministic in (("greedy", True), ("sampled", False)):
+                s = score(policy, configs, deterministic)
+                print(f"| {name} | {label} | {actions} | {s['maps']} | {s['success']:.1%} | "
+                      f"{s['optimality']:.3f} | {s['collisions']:.2f} |", flush=True)
 
 
 if __name__ == "__main__":

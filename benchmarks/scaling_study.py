@@ -17,7 +17,7 @@ Both trainers use the same named preset (``--preset``, default ``tuned``),
 each with the observation mode the preset trains it on (``tuned``: the
 report's grid for Q-learning, the one-hot ``"channels"`` planes for DQN).
 
-Run: ``python benchmarks/scaling_study.py [--quick] [--out DIR] [--jobs 2]``.
+Run: ``python benchmarks/scaling_study.py [--quick] [--out DIR] [--jobs 2] [--resume]``.
 ``--quick``: grids 10 and 16, 1, 2 and 4 robots, one seed, a cap of 300 episodes.
 Writes ``scaling.md``, ``scaling.csv`` and ``scaling.png`` to ``--out``.
 """
@@ -60,6 +60,19 @@ def opposite_layout(size: int, n_robots: int, **fields) -> WarehouseConfig:
     spawns = spawns[:n_robots]
     goals = [(last - r, last - c) for r, c in spawns]
     return WarehouseConfig(rows=size, cols=size, obstacles=(), spawns=spawns, goals=goals, **fields)
+
+
+def parse_observations(entries: list[str], algorithms: list[str]) -> dict[str, str]:
+    """``["q=paper", ...]`` as ``{"q": "paper"}``; a clear error for anything else."""
+    modes = ("paper", "channels", "local")
+    chosen = {}
+    for entry in entries:
+        algorithm, _, mode = entry.partition("=")
+        if algorithm not in algorithms or mode not in modes:
+            raise SystemExit(f"--observation takes ALGO=MODE with ALGO one of {', '.join(algorithms)} and MODE one "
+                             f"of {', '.join(modes)}, got {entry!r}")
+        chosen[algorithm] = mode
+    return chosen
 
 
 def median_or_none(values: list[int | None]) -> float | None:
@@ -134,9 +147,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-cycles", type=int, default=WarehouseConfig().max_cycles,
                         help="cycles after which an episode is truncated (default: %(default)s)")
     parser.add_argument("--preset", choices=("paper", "tuned"), default="tuned", help="learner settings")
+    parser.add_argument("--observation", nargs="+", default=[], metavar="ALGO=MODE",
+                        help="an observation mode for a trainer instead of the preset's, e.g. q=paper (the report's "
+                             "grid, on which a Q-table is keyed by every robot's position)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: %(default)s)")
     parser.add_argument("--out", default="results/scaling", help="output folder (default: %(default)s)")
     parser.add_argument("--quick", action="store_true", help="grids 10,16; robots 1,2,4; 1 seed; cap 300")
+    parser.add_argument("--resume", action="store_true",
+                        help="keep the finished runs of an earlier, interrupted call with the same --out and settings")
     args = parser.parse_args(argv)
     if args.quick:
         args.grids, args.robots, args.seeds, args.cap = "10,16", "1,2,4", 1, 300
@@ -149,7 +167,8 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit("--seeds, --cap, --window and --max-cycles must be at least 1")
     layouts = {(g, n): opposite_layout(g, n, max_cycles=args.max_cycles) for g in grids for n in robots}
     configs = {a: learner_config(args.preset, a) for a in algorithms}
-    observations = {a: preset_observation(args.preset, a) for a in algorithms}
+    chosen = parse_observations(args.observation, algorithms)
+    observations = {a: preset_observation(args.preset, a, chosen.get(a)) for a in algorithms}
     out = Path(args.out)
     points = [(g, n, a) for g in grids for n in robots for a in algorithms]
     targets = {key: TARGET * statistics.mean(optimum_returns(config, planner=False)[0])
@@ -163,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
         for p in points
     }
     start = time.perf_counter()
-    run_all([s for p in points for s in specs[p]], jobs=args.jobs, desc="scaling study")
+    run_all([s for p in points for s in specs[p]], jobs=args.jobs, desc="scaling study", resume=args.resume)
     seconds = time.perf_counter() - start
     rows = []
     for grid, n, algorithm in points:
@@ -177,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         for r in rows:
             per_seed = ";".join("none" if v is None else str(v) for v in r["episodes"])
             writer.writerow([r["grid"], r["robots"], r["algorithm"], round(r["optimum"], 3), r["median"], per_seed])
-    title = (f"episodes to {TARGET:.0%} of the optimum (trailing {args.window}), preset {args.preset}, "
+    seen = ", ".join(f"{a} on {observations[a]}" for a in algorithms)
+    title = (f"episodes to {TARGET:.0%} of the optimum (trailing {args.window}), preset {args.preset} ({seen}), "
              f"{args.seeds} seed(s), cap {args.cap}, {args.max_cycles} cycles")
     table = markdown(rows, args.cap)
     (out / "scaling.md").write_text(f"# Scaling study: {title}\n\n{table}")

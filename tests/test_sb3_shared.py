@@ -24,6 +24,7 @@ from trainers.sb3_shared import (  # noqa: E402
     SharedDQNLearner,
     SharedPPOConfig,
     SharedPPOLearner,
+    evaluate_policy,
 )
 from trainers.vec_env import DeliveryPotential, SharedPolicyVecEnv  # noqa: E402
 from warehouse_env.config import WarehouseConfig  # noqa: E402
@@ -237,6 +238,25 @@ def test_save_load_predict_gives_identical_actions(tmp_path):
         learner.predict("robot_0", np.zeros((10, 10)))
     with pytest.raises(ValueError, match="not a dqn-shared checkpoint"):
         SharedDQNLearner.load(tmp_path / "policy.zip", env)
+
+
+def test_sampled_actions_follow_the_policy_and_repeat_under_the_same_seed():
+    learner = SharedPPOLearner(lanes(), TINY_PPO, seed=0)
+    channels = warehouse_env.env(lanes())
+    channels.reset(seed=0)
+    obs = channels.observe("robot_0")
+
+    def draws(seed):
+        learner.seed_sampling(seed)
+        return [learner.predict("robot_0", obs, deterministic=False) for _ in range(40)]
+
+    assert draws(3) == draws(3)
+    assert len(set(draws(3))) > 1  # the untrained policy is close to uniform: draws differ
+    assert draws(3) != draws(4)
+    rows = learner.evaluate(1, seed=0)
+    learner.seed_sampling(3)
+    sampled = evaluate_policy(learner, channels, 1, seed=0, deterministic=False)
+    assert set(sampled[0]) == set(rows[0])
 
 
 def test_dqn_option_trains_and_needs_a_timesteps_budget():

@@ -76,7 +76,7 @@ def test_observation_option_reaches_the_env_of_training_and_evaluation(tmp_path)
 
 @pytest.mark.parametrize(("preset", "algo", "given", "expected"), [
     ("tuned", "dqn", None, "channels"),
-    ("tuned", "q", None, "paper"),
+    ("tuned", "q", None, "local"),
     ("paper", "dqn", None, "paper"),
     ("tuned", "dqn", "paper", "paper"),
 ])

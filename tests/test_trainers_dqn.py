@@ -79,6 +79,8 @@ class PerAgentDQN(DQNLearner):
         if memory.size[i] >= config.learning_starts:
             for _ in range(config.gradient_steps):
                 rows = self._rngs[i].integers(0, memory.size[i], config.batch_size)
+                if config.combined_replay:
+                    rows[-1] = (memory.added[i] - 1) % memory.capacity
                 s, s2 = torch.from_numpy(memory.obs[i, rows]), torch.from_numpy(memory.next_obs[i, rows])
                 a = torch.from_numpy(memory.action[i, rows])
                 r, nd = torch.from_numpy(memory.reward[i, rows]), torch.from_numpy(memory.not_done[i, rows])
@@ -100,6 +102,8 @@ class PerAgentDQN(DQNLearner):
 
 CONFIGS = {
     "adam": DQNConfig(epsilon_decay=0.98, target_sync=7, learning_starts=5, alpha=0.01),
+    "combined replay": DQNConfig(epsilon_decay=0.98, target_sync=7, learning_starts=5, alpha=0.01,
+                                 combined_replay=True, memory=40),
     "per-sample": DQNConfig(epsilon_decay=0.98, target_sync=7, learning_starts=5, per_sample=True, batch_size=4),
     "sgd, 2 steps": DQNConfig(epsilon_decay=0.98, target_sync=7, learning_starts=5, optimizer="sgd",
                               gradient_steps=2, alpha=0.01),

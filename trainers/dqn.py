@@ -72,6 +72,11 @@ class DQNConfig(LearnerConfig):
     """An agent starts its gradient steps once its memory holds this many experiences (our choice)."""
     gradient_steps: int = 1
     """Gradient steps per move of an agent (the report: 1)."""
+    combined_replay: bool = False
+    """True: every minibatch holds the agent's newest experience in place of its
+    last uniform draw (combined experience replay, Zhang and Sutton 2017), so a
+    robot stuck in one state learns from it at every step. False: the report's
+    uniform draws only."""
     per_sample: bool = False
     """False: one gradient step on the minibatch's mean loss (standard DQN). True:
     the report's literal reading, one gradient step per experience (B steps)."""
@@ -83,8 +88,9 @@ class DQNConfig(LearnerConfig):
         super().__post_init__()
         for name in ("hidden", "batch_size", "target_sync", "memory", "learning_starts", "gradient_steps"):
             check_int(name, getattr(self, name), minimum=1)
-        if not isinstance(self.per_sample, bool):
-            raise TypeError(f"per_sample must be True or False, got {self.per_sample!r}")
+        for name in ("per_sample", "combined_replay"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
         check_choice("optimizer", self.optimizer, OPTIMIZERS)
         if self.learning_starts > self.memory:
             raise ValueError(
@@ -521,12 +527,17 @@ class DQNLearner(IndependentLearner):
                 self._gradient_steps(mask)
 
     def _sample(self, agents: np.ndarray) -> None:
-        """Fill the minibatches of ``agents`` with experiences drawn uniformly from their memories."""
+        """Fill the minibatches of ``agents`` with experiences drawn uniformly from their memories.
+
+        With ``combined_replay`` the last experience of each minibatch is the agent's newest.
+        """
         memory, b = self.memory, self.config.batch_size
         rows = self._rows[: len(agents)]
         for k, i in enumerate(agents):
             start = i * memory.capacity  # numpy draws in [0, size) and adds start: integers(0, size)'s draws
             rows[k] = self._rngs[i].integers(start, start + memory.size[i], b)
+        if self.config.combined_replay:
+            rows[:, -1] = agents * memory.capacity + (memory.added[agents] - 1) % memory.capacity
         rows = rows.ravel()
         if len(agents) == len(self.agents):
             for source, batch in zip(memory.flat, self._minibatch.flat):

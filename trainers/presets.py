@@ -4,8 +4,9 @@ A preset is a mapping of config fields over the config's defaults; the
 defaults are the report's values, so ``"paper"`` is empty. ``"tuned"`` holds
 the settings measured to learn the report's five cases well (the commands and
 figures are in ``docs/results.md``). A preset may also name the env's
-observation mode an algorithm trains on (:data:`OBSERVATIONS`): ``"tuned"``
-independent DQN sees the one-hot ``"channels"`` planes.
+observation mode an algorithm trains on (:data:`OBSERVATIONS`): under
+``"tuned"`` independent Q-learning sees the egocentric ``"local"`` window and
+independent DQN the one-hot ``"channels"`` planes.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ PRESETS = MappingProxyType({
     "tuned": MappingProxyType({
         "q": MappingProxyType({"alpha": 0.5, "gamma": 0.95, "init": "zeros", "epsilon_decay": 0.999,
                                "epsilon_min": 0.0}),
-        "dqn": MappingProxyType({"epsilon_decay": 0.9995, "epsilon_min": 0.001}),
+        "dqn": MappingProxyType({"epsilon_decay": 0.9995, "epsilon_min": 0.001, "combined_replay": True}),
         "ppo-shared": MappingProxyType({}), "dqn-shared": MappingProxyType({}),
     }),
 })
@@ -29,7 +30,7 @@ PRESETS = MappingProxyType({
 
 OBSERVATIONS = MappingProxyType({
     "paper": MappingProxyType({}),
-    "tuned": MappingProxyType({"dqn": "channels"}),
+    "tuned": MappingProxyType({"q": "local", "dqn": "channels"}),
 })
 """Preset name -> algorithm -> the env's observation mode it trains on when none is given
 (``"paper"``, the report's grid, where the preset names none). The shared-policy

@@ -291,8 +291,13 @@ class SharedPolicyLearner:
 
     _episode_budget_ok = True
 
-    def predict(self, agent: str, observation) -> int:
-        """The greedy action of the shared policy for ``agent``'s ``"channels"`` observation."""
+    def predict(self, agent: str, observation, deterministic: bool = True) -> int:
+        """The shared policy's action for ``agent``'s ``"channels"`` observation.
+
+        ``deterministic``: the greedy action (True) or one drawn from the
+        policy's distribution (False; PPO's own way of acting, drawn with
+        torch's generator, which :meth:`seed_sampling` seeds).
+        """
         shape = self.venv.observation_space.shape
         observation = np.asarray(observation)
         if observation.shape != shape:
@@ -300,8 +305,15 @@ class SharedPolicyLearner:
                 f"{agent}: expected a 'channels' observation of shape {shape}, got {observation.shape}; "
                 "make the env with observation='channels' on the same grid size"
             )
-        action, _ = self.model.predict(observation, deterministic=True)
+        action, _ = self.model.predict(observation, deterministic=deterministic)
         return int(action)
+
+    def seed_sampling(self, seed: int) -> None:
+        """Seed the draws of ``predict(..., deterministic=False)`` (torch's global generator)."""
+        import torch
+
+        check_int("seed", seed, minimum=0)
+        torch.manual_seed(seed)
 
     def evaluate(self, episodes: int = 1, seed: int | None = None) -> list[dict]:
         """Greedy AEC episodes, no learning; rows with ``trainers.common.COLUMNS``.
@@ -405,11 +417,16 @@ class SharedDQNLearner(SharedPolicyLearner):
         )
 
 
-def evaluate_policy(learner: SharedPolicyLearner, env, episodes: int, seed: int | None = None) -> list[dict]:
-    """Greedy AEC episodes of ``learner`` on ``env`` (a ``"channels"`` AEC env); one row per robot per episode."""
+def evaluate_policy(learner: SharedPolicyLearner, env, episodes: int, seed: int | None = None, *,
+                    deterministic: bool = True) -> list[dict]:
+    """AEC episodes of ``learner`` on ``env`` (a ``"channels"`` AEC env); one row per robot per episode.
+
+    ``deterministic``: greedy actions (the default), or actions drawn from the
+    policy (see :meth:`SharedPolicyLearner.predict`).
+    """
     rows = []
     for episode in range(episodes):
-        stats = play_episode(env, lambda agent, obs, info: learner.predict(agent, obs),
+        stats = play_episode(env, lambda agent, obs, info: learner.predict(agent, obs, deterministic),
                              seed=seed if episode == 0 else None)
         rows.extend(stats.rows(episode))
     return rows

@@ -229,8 +229,8 @@ def add_run_options(parser: argparse.ArgumentParser, *, seeds: int, out: str) ->
                         help="cycles after which an episode is truncated (default: %(default)s)")
     parser.add_argument("--observation", choices=("paper", "channels", "local"), default=None,
                         help="what each robot sees: paper, the report's 0/1/2/3 grid; channels, one-hot planes "
-                             "(see warehouse-rl train --help) (default: the --preset's, i.e. paper, except "
-                             "channels for DQN under --preset tuned)")
+                             "(see warehouse-rl train --help) (default: the --preset's: paper, except under "
+                             "--preset tuned local for q and channels for dqn)")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: %(default)s)")
     parser.add_argument("--out", default=out, help="output folder (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -247,8 +247,8 @@ def register(subparsers) -> None:
                         help="what each robot sees (warehouse_env's observation modes): paper, the report's 0/1/2/3 "
                              "grid; channels, one-hot planes (obstacles, self, other robots, own delivery point), "
                              "with which independent DQN learns the four-robot cases (docs/results.md); local, "
-                             "an egocentric window (default: the --preset's, i.e. paper, except channels for "
-                             "--algo dqn --preset tuned)")
+                             "an egocentric window (default: the --preset's: paper, except under --preset tuned local for q and "
+                             "channels for dqn)")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its checkpoint for --episodes more episodes, appending "
                              "to its episodes.csv (its case, algorithm and options are kept)")
