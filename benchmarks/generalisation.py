@@ -120,7 +120,7 @@ def main(argv=None) -> None:
         if args.save:
             learner.save(args.save)
     print(f"shared PPO policy on {args.rows}x{args.cols}, {args.robots} robots, density {args.density}, "
-          f"a new map every episode, seed {args.seed}: {how}")
+          f"a new map every episode, episodes of at most {args.max_cycles} cycles, seed {args.seed}: {how}")
     print()
     print("| maps | policy | actions | n | success rate | optimality fraction | collisions / robot |")
     print("|---|---|---|---|---|---|---|")

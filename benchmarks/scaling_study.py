@@ -15,7 +15,9 @@ seeds is reported (not reached if most seeds do not reach it).
 
 Both trainers use the same named preset (``--preset``, default ``tuned``),
 each with the observation mode the preset trains it on (``tuned``: the
-report's grid for Q-learning, the one-hot ``"channels"`` planes for DQN).
+``"local"`` window for Q-learning, the one-hot ``"channels"`` planes for DQN)
+unless ``--observation ALGO=MODE`` names another (``q=paper``: the report's
+grid, on which the claim is about a Q-table that grows with the system).
 
 Run: ``python benchmarks/scaling_study.py [--quick] [--out DIR] [--jobs 2] [--resume]``.
 ``--quick``: grids 10 and 16, 1, 2 and 4 robots, one seed, a cap of 300 episodes.
@@ -36,7 +38,7 @@ from trainers.commands.reproduce import parse_int_list
 from trainers.common import read_log
 from trainers.experiments import RunSpec, run_all
 from trainers.presets import learner_config, preset_observation
-from warehouse_env.config import WarehouseConfig
+from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig
 
 TARGET = 0.95
 """Share of the optimum the trailing mean reward per robot has to reach."""
@@ -64,7 +66,7 @@ def opposite_layout(size: int, n_robots: int, **fields) -> WarehouseConfig:
 
 def parse_observations(entries: list[str], algorithms: list[str]) -> dict[str, str]:
     """``["q=paper", ...]`` as ``{"q": "paper"}``; a clear error for anything else."""
-    modes = ("paper", "channels", "local")
+    modes = OBSERVATION_MODES
     chosen = {}
     for entry in entries:
         algorithm, _, mode = entry.partition("=")

@@ -155,6 +155,16 @@ def test_delivery_potential_counts_the_moves_around_shelves():
     assert phi(observations["robot_0"]) == pytest.approx(-0.5 * 3)
 
 
+def test_delivery_potential_refuses_what_it_cannot_measure():
+    observation = np.zeros((4, 2, 3), dtype=np.float32)
+    observation[0, :, 1] = 1.0  # a wall of shelves between the robot and its delivery point
+    observation[1, 0, 0] = observation[3, 0, 2] = 1.0
+    with pytest.raises(ValueError, match="cannot reach its delivery point"):
+        DeliveryPotential(0.5)(observation)
+    with pytest.raises(ValueError, match="scale >= 0"):
+        DeliveryPotential(-1.0)
+
+
 def test_shaping_adds_gamma_phi_next_minus_phi_and_keeps_the_env_rewards_in_the_records():
     config = WarehouseConfig.from_ascii(DETOUR, observation="channels")
     gamma, scale = 0.9, 0.5
@@ -267,6 +277,13 @@ def test_dqn_option_trains_and_needs_a_timesteps_budget():
     assert learner.predict("robot_1", learner.venv.reset()[1]) in range(4)
     with pytest.raises(ValueError, match="timesteps=N"):
         learner.learn(10)
+
+
+def test_dqn_shared_has_no_actions_to_sample():
+    learner = SharedDQNLearner(lanes(), SharedDQNConfig(n_envs=1, memory=64, learning_starts=8, batch_size=8,
+                                                        features_dim=8, hidden=8), seed=0)
+    with pytest.raises(ValueError, match="no action distribution"):
+        learner.predict("robot_0", np.zeros((4, 2, 3), dtype=np.float32), deterministic=False)
 
 
 def test_bad_config_says_what_is_wrong():

@@ -290,13 +290,15 @@ class SharedPolicyLearner:
         return self
 
     _episode_budget_ok = True
+    _samples_actions = True
 
     def predict(self, agent: str, observation, deterministic: bool = True) -> int:
         """The shared policy's action for ``agent``'s ``"channels"`` observation.
 
-        ``deterministic``: the greedy action (True) or one drawn from the
-        policy's distribution (False; PPO's own way of acting, drawn with
-        torch's generator, which :meth:`seed_sampling` seeds).
+        ``deterministic``: the greedy action (True) or, for PPO, one drawn from
+        the policy's distribution (False; PPO's own way of acting, drawn with
+        torch's generator, which :meth:`seed_sampling` seeds). SB3's DQN has no
+        distribution to draw from: ``dqn-shared`` accepts only True.
         """
         shape = self.venv.observation_space.shape
         observation = np.asarray(observation)
@@ -305,6 +307,8 @@ class SharedPolicyLearner:
                 f"{agent}: expected a 'channels' observation of shape {shape}, got {observation.shape}; "
                 "make the env with observation='channels' on the same grid size"
             )
+        if not deterministic and not self._samples_actions:
+            raise ValueError(f"{self.algorithm} has no action distribution to sample: use deterministic=True")
         action, _ = self.model.predict(observation, deterministic=deterministic)
         return int(action)
 
@@ -371,7 +375,8 @@ class SharedPolicyLearner:
                     f"{target.rows}x{target.cols}: load it with an env of the same size"
                 )
             saved = target
-        learner = cls(saved, cls.Config(**meta["config"]), seed=int(meta["seed"]))
+        config = {"shaping": 0.0, **meta["config"]}  # checkpoints from before shaping trained without it
+        learner = cls(saved, cls.Config(**config), seed=int(meta["seed"]))
         learner.model.set_parameters(_sb3_params(model_bytes), exact_match=True, device="cpu")
         learner.episodes_done = int(meta["episodes_done"])
         learner.model.num_timesteps = int(meta["timesteps_done"])
@@ -403,6 +408,7 @@ class SharedDQNLearner(SharedPolicyLearner):
     Config = SharedDQNConfig
     algorithm = "dqn-shared"
     _episode_budget_ok = False
+    _samples_actions = False
 
     def _make_model(self, policy_kwargs: dict):
         from stable_baselines3 import DQN

@@ -230,6 +230,8 @@ class DeliveryPotential:
     """
 
     def __init__(self, scale: float, cache_size: int = 4096):
+        if not scale >= 0 or not cache_size >= 1:
+            raise ValueError(f"need scale >= 0 and cache_size >= 1, got scale={scale!r}, cache_size={cache_size!r}")
         self.scale, self.cache_size = float(scale), int(cache_size)
         self._distances: dict[tuple[bytes, int], np.ndarray] = {}
 
@@ -243,7 +245,10 @@ class DeliveryPotential:
                 self._distances.clear()
             distances = shortest_distances(shelves, divmod(goal, shelves.shape[1])).ravel()
             self._distances[key] = distances
-        return -self.scale * max(int(distances[int(observation[1].argmax())]), 0)
+        moves = int(distances[int(observation[1].argmax())])
+        if moves < 0:
+            raise ValueError("the robot cannot reach its delivery point on this map: no potential to shape with")
+        return -self.scale * moves
 
 
 class EgocentricExtractor(BaseFeaturesExtractor):

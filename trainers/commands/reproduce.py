@@ -145,7 +145,9 @@ def write_outputs(out: Path, summaries: list[dict], header: dict) -> None:
     )
     text = (
         f"# Table IV, ours beside the report's\n\n"
-        f"Preset `{header['preset']}`, {header['episodes']} episodes, seeds {seeds}; "
+        f"Preset `{header['preset']}` (observations: "
+        f"{', '.join(f'{a} {mode}' for a, mode in header['observation'].items())}), "
+        f"{header['episodes']} episodes, seeds {seeds}; "
         f"ours: mean ± sd over seeds of each run's mean over its last {header['window']} episodes.\n\n"
         + table_iv_markdown(summaries)
         + greedy_section

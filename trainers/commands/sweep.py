@@ -188,8 +188,8 @@ def sweep(args: argparse.Namespace) -> int:
         for i, point in enumerate(points)
     ]
     best = float(np.mean(optimum))
-    title = (f"{args.algo} on case {args.case}, preset {args.preset}, {args.episodes} episodes, "
-             f"{args.seeds} seeds, last {args.window}")
+    title = (f"{args.algo} on case {args.case}, preset {args.preset}, observation {args.observation}, "
+             f"{args.episodes} episodes, {args.seeds} seeds, last {args.window}")
     out.mkdir(parents=True, exist_ok=True)
     with (out / "sweep.csv").open("w", newline="") as f:
         writer = csv.writer(f)
