@@ -66,13 +66,12 @@ def opposite_layout(size: int, n_robots: int, **fields) -> WarehouseConfig:
 
 def parse_observations(entries: list[str], algorithms: list[str]) -> dict[str, str]:
     """``["q=paper", ...]`` as ``{"q": "paper"}``; a clear error for anything else."""
-    modes = OBSERVATION_MODES
     chosen = {}
     for entry in entries:
         algorithm, _, mode = entry.partition("=")
-        if algorithm not in algorithms or mode not in modes:
+        if algorithm not in algorithms or mode not in OBSERVATION_MODES:
             raise SystemExit(f"--observation takes ALGO=MODE with ALGO one of {', '.join(algorithms)} and MODE one "
-                             f"of {', '.join(modes)}, got {entry!r}")
+                             f"of {', '.join(OBSERVATION_MODES)}, got {entry!r}")
         chosen[algorithm] = mode
     return chosen
 

@@ -37,6 +37,13 @@ OBSERVATIONS = MappingProxyType({
 learners always switch the env to ``"channels"`` themselves."""
 
 
+def observation_defaults() -> str:
+    """The observation each preset gives each algorithm, as ``--observation``'s help says it."""
+    named = [f"{algorithm} {mode} under --preset {preset}"
+             for preset, modes in OBSERVATIONS.items() for algorithm, mode in modes.items()]
+    return "the --preset's: paper" + (f", except {', '.join(named)}" if named else "")
+
+
 def preset_observation(preset: str, algorithm: str, observation: str | None = None) -> str:
     """``observation`` if given, else the one the named preset trains ``algorithm`` on."""
     if observation is not None:

@@ -101,6 +101,8 @@ class SharedPolicyVecEnv(VecEnv):
         if seed is not None:
             self.seed(seed)
         self._obs = np.zeros((self.num_envs, *obs_space.shape), dtype=obs_space.dtype)
+        self._phi = np.zeros(self.num_envs)
+        """phi of each slot's current observation (with a ``potential``), computed once per observation."""
         self._actions: np.ndarray | None = None
         self._records: list[list[AgentEpisode]] = [[] for _ in range(n_envs)]
         self.finished: list[list[AgentEpisode]] = []
@@ -122,6 +124,8 @@ class SharedPolicyVecEnv(VecEnv):
         base = k * self.n_robots
         for i, agent in enumerate(self.possible_agents):
             self._obs[base + i] = observations[agent]
+            if self.potential is not None:
+                self._phi[base + i] = self.potential(observations[agent])
             self.reset_infos[base + i] = {}
         self._records[k] = [AgentEpisode(agent) for agent in self.possible_agents]
 
@@ -165,7 +169,8 @@ class SharedPolicyVecEnv(VecEnv):
                 record.collisions = info["collisions"]
             if self.potential is not None:
                 after = 0.0 if terminations[agent] else self.potential(observations[agent])
-                reward += self.gamma * after - self.potential(self._obs[s])
+                reward += self.gamma * after - self._phi[s]
+                self._phi[s] = after
             rewards[s] = reward
             if terminations[agent] or truncations[agent]:
                 record.delivered = bool(terminations[agent])

@@ -27,8 +27,8 @@ from trainers.analysis import (
 )
 from trainers.common import read_log
 from trainers.experiments import RunSpec, check_jobs, finished_result, run_all
-from trainers.presets import learner_config, preset_observation
-from warehouse_env.config import WarehouseConfig, paper_case
+from trainers.presets import learner_config, observation_defaults, preset_observation
+from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig, paper_case
 
 DEFAULT_SEEDS = 2
 """Seeds per case by default, few enough for the default run to take minutes on 2 cores (the
@@ -229,10 +229,9 @@ def add_run_options(parser: argparse.ArgumentParser, *, seeds: int, out: str) ->
                         help="episodes at the end of each run averaged (default: %(default)s)")
     parser.add_argument("--max-cycles", type=int, default=WarehouseConfig().max_cycles,
                         help="cycles after which an episode is truncated (default: %(default)s)")
-    parser.add_argument("--observation", choices=("paper", "channels", "local"), default=None,
+    parser.add_argument("--observation", choices=OBSERVATION_MODES, default=None,
                         help="what each robot sees: paper, the report's 0/1/2/3 grid; channels, one-hot planes "
-                             "(see warehouse-rl train --help) (default: the --preset's: paper, except under "
-                             "--preset tuned local for q and channels for dqn)")
+                             f"(see warehouse-rl train --help) (default: {observation_defaults()})")
     parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: %(default)s)")
     parser.add_argument("--out", default=out, help="output folder (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

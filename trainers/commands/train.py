@@ -215,8 +215,9 @@ def evaluate(args: argparse.Namespace) -> int:
 
 def register(subparsers) -> None:
     """Add the ``train`` and ``evaluate`` sub-commands."""
-    from trainers.presets import PRESETS
+    from trainers.presets import PRESETS, observation_defaults
     from trainers.registry import ALGORITHMS
+    from warehouse_env.config import OBSERVATION_MODES
 
     parser = subparsers.add_parser(
         "train", help="train one learner on one of the report's cases",
@@ -243,12 +244,11 @@ def register(subparsers) -> None:
                              "(default: %(default)s)")
     parser.add_argument("--max-cycles", type=int, default=500,
                         help="an episode is truncated after this many cycles (default: %(default)s)")
-    parser.add_argument("--observation", choices=("paper", "channels", "local"), default=None,
+    parser.add_argument("--observation", choices=OBSERVATION_MODES, default=None,
                         help="what each robot sees (warehouse_env's observation modes): paper, the report's 0/1/2/3 "
                              "grid; channels, one-hot planes (obstacles, self, other robots, own delivery point), "
                              "with which independent DQN learns the four-robot cases (docs/results.md); local, "
-                             "an egocentric window (default: the --preset's: paper, except under --preset tuned local for q and "
-                             "channels for dqn)")
+                             f"an egocentric window (default: {observation_defaults()})")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its checkpoint for --episodes more episodes, appending "
                              "to its episodes.csv (its case, algorithm and options are kept)")
