@@ -21,8 +21,13 @@ with the same seed is the baseline row of each map set, measured in the same
 run. No independent learner can do this: its networks are tied to robots and
 to the map they trained on.
 
+``--failures`` adds one line per robot that greedy actions left undelivered
+on a held-out map: the cells it moved between at the end, and its moves left
+to the delivery point around the shelves and around the robots parked on
+their delivery points.
+
 Run: ``python benchmarks/generalisation.py [--timesteps N] [--maps M] [--seed S]
-[--save PATH | --load PATH] [--quick]``.
+[--distances WHAT] [--no-mask-blocked] [--save PATH | --load PATH] [--failures] [--quick]``.
 """
 
 from __future__ import annotations
@@ -33,8 +38,16 @@ import time
 import numpy as np
 
 import warehouse_env
-from trainers.sb3_shared import SharedPolicyLearner, SharedPPOLearner, evaluate_policy
+from trainers.common import play_episode
+from trainers.sb3_shared import (
+    DISTANCES,
+    SharedPolicyLearner,
+    SharedPPOConfig,
+    SharedPPOLearner,
+    evaluate_policy,
+)
 from warehouse_env.config import WarehouseConfig
+from warehouse_env.core import shortest_distances
 from warehouse_env.planning import upper_bound
 
 HELD_OUT_SEED = 1_000_000
@@ -72,6 +85,42 @@ def score(learner: SharedPolicyLearner, configs: list[WarehouseConfig], determin
     }
 
 
+def explain_failures(learner: SharedPolicyLearner, configs: list[WarehouseConfig], last: int = 12) -> list[str]:
+    """One line per robot that a greedy episode left undelivered: where it ended up and what blocked it.
+
+    For each such robot: its map's index, the cells of its last ``last``
+    moves, its moves left to the delivery point around the shelves, and the
+    same around the robots parked on their delivery points at the end.
+    """
+    lines = []
+    for j, config in enumerate(configs):
+        env = warehouse_env.env(config)
+        cells = {agent: [] for agent in env.possible_agents}
+
+        def choose(agent, observation, info, cells=cells):
+            cells[agent].append(divmod(int(observation[1].argmax()), observation.shape[2]))
+            return learner.predict(agent, observation)
+
+        play_episode(env, choose, seed=0)
+        delivered = env.episode_summary()["delivered"]
+        parked = [config.goals[i] for i, agent in enumerate(env.possible_agents) if delivered[agent]]
+        around_parked = config.obstacle_mask()
+        for cell in parked:
+            around_parked[cell] = True
+        for i, agent in enumerate(env.possible_agents):
+            if delivered[agent]:
+                continue
+            here = cells[agent][-1]
+            shelves = shortest_distances(config.obstacle_mask(), config.goals[i])[here]
+            robots = shortest_distances(around_parked, config.goals[i])[here]
+            lines.append(
+                f"map {j}, {agent}: last {last} moves between {sorted(set(cells[agent][-last:]))}; "
+                f"{shelves} moves from {config.goals[i]} around the shelves, "
+                f"{'unreachable' if robots < 0 else robots} around the parked robots {parked}"
+            )
+    return lines
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rows", type=int, default=10, help="grid rows of every map (default: %(default)s)")
@@ -85,8 +134,18 @@ def main(argv=None) -> None:
     parser.add_argument("--seed", type=int, default=0,
                         help="seeds the policy and the training maps; held-out maps never depend on it "
                              "(default: %(default)s)")
+    parser.add_argument("--distances", choices=DISTANCES, default="shelves+robots",
+                        help="give the policy the moves to its delivery point around the shelves, or around "
+                             "the shelves and the other robots (SharedConfig.distances; none: it finds its own "
+                             "paths) (default: %(default)s)")
+    parser.add_argument("--mask-blocked", action=argparse.BooleanOptionalAction, default=True,
+                        help="never choose a move into a shelf, the edge or another robot "
+                             "(SharedConfig.mask_blocked, sb3-contrib's MaskablePPO) (default: %(default)s)")
     parser.add_argument("--save", help="write the trained policy here")
     parser.add_argument("--load", help="evaluate this saved policy instead of training one")
+    parser.add_argument("--failures", action="store_true",
+                        help="after the table, one line per robot that greedy actions left undelivered "
+                             "on the held-out maps: where it ended up and what was in its way")
     parser.add_argument("--quick", action="store_true", help="2 robots, 20k steps, 10 maps: a smoke run")
     args = parser.parse_args(argv)
     if args.quick:
@@ -107,19 +166,22 @@ def main(argv=None) -> None:
         embedded_preset(args.rows, args.cols, args.max_cycles)
     ]}
 
-    untrained = SharedPPOLearner(train_config, seed=args.seed)
     if args.load:
         learner = SharedPPOLearner.load(args.load)
         how = f"loaded from {args.load}"
     else:
         start = time.perf_counter()
-        learner = SharedPPOLearner(train_config, seed=args.seed)
+        config = SharedPPOConfig(distances=args.distances, mask_blocked=args.mask_blocked)
+        learner = SharedPPOLearner(train_config, config, seed=args.seed)
         learner.learn(timesteps=args.timesteps, progress=True)
         how = (f"trained {learner.timesteps_done} robot steps, {learner.episodes_done} episodes, "
                f"{time.perf_counter() - start:.0f} s")
         if args.save:
             learner.save(args.save)
-    print(f"shared PPO policy on {args.rows}x{args.cols}, {args.robots} robots, density {args.density}, "
+    untrained = SharedPPOLearner(train_config, learner.config, seed=args.seed)
+    features = (f"distances={learner.config.distances}, mask_blocked={learner.config.mask_blocked}, "
+                f"shaping={learner.config.shaping}")
+    print(f"shared PPO policy ({features}) on {args.rows}x{args.cols}, {args.robots} robots, density {args.density}, "
           f"a new map every episode, episodes of at most {args.max_cycles} cycles, seed {args.seed}: {how}")
     print()
     print("| maps | policy | actions | n | success rate | optimality fraction | collisions / robot |")
@@ -130,6 +192,10 @@ def main(argv=None) -> None:
                 s = score(policy, configs, deterministic)
                 print(f"| {name} | {label} | {actions} | {s['maps']} | {s['success']:.1%} | "
                       f"{s['optimality']:.3f} | {s['collisions']:.2f} |", flush=True)
+    if args.failures:
+        lines = explain_failures(learner, held_out)
+        print(f"\nrobots left undelivered by greedy actions on the held-out maps: {len(lines)}")
+        print("\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -4,25 +4,15 @@ The peers (POGEMA, rware) are not run here: they need their own virtual
 environments and the network.
 """
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 from pettingzoo.test import api_test
 
 from warehouse_env import paper_case
 
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "env_throughput.py"
-
 
 @pytest.fixture(scope="module")
-def bench():
-    spec = importlib.util.spec_from_file_location("env_throughput", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+def bench(load_benchmark):
+    return load_benchmark("env_throughput")
 
 
 @pytest.mark.parametrize("column", ["env", "raw_env", "parallel", "floor", "core-floor"])

@@ -6,10 +6,8 @@ learning quality, which the benchmarks and docs/results.md measure.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-from pathlib import Path
 
 import pytest
 
@@ -191,12 +189,8 @@ def test_sweep_rejects_a_field_the_trainer_does_not_have(tmp_path, capsys):
     assert "not a field of" in capsys.readouterr().err
 
 
-def test_scaling_layout_mirrors_spawns_through_the_centre():
-    spec = importlib.util.spec_from_file_location(
-        "scaling_study", Path(__file__).resolve().parents[1] / "benchmarks" / "scaling_study.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+def test_scaling_layout_mirrors_spawns_through_the_centre(load_benchmark):
+    module = load_benchmark("scaling_study")
     config = module.opposite_layout(10, 8)
     assert config.spawns[:4] == ((0, 0), (0, 9), (9, 0), (9, 9))
     assert config.goals[:4] == ((9, 9), (9, 0), (0, 9), (0, 0))

@@ -352,14 +352,8 @@ def test_a_plan_that_reaches_the_bound_is_optimal_whatever_the_budget():
     assert plan.total_return == pytest.approx(upper_bound(paper_case(5)).total_return)
 
 
-def test_benchmark_measures_and_verifies_a_preset():
-    import importlib.util
-    from pathlib import Path
-
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "planning_speed.py"
-    spec = importlib.util.spec_from_file_location("planning_speed", script)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
+def test_benchmark_measures_and_verifies_a_preset(load_benchmark):
+    bench = load_benchmark("planning_speed")
     row = bench.measure("paper case 5", paper_case(5), max_nodes=10_000)
     assert (row["kind"], row["collisions"]) == ("optimal", 0)
     assert row["best return"] == pytest.approx(row["replay"]) == pytest.approx(row["bound"])

@@ -26,8 +26,15 @@ from trainers.sb3_shared import (  # noqa: E402
     SharedPPOLearner,
     evaluate_policy,
 )
-from trainers.vec_env import DeliveryPotential, SharedPolicyVecEnv  # noqa: E402
+from trainers.vec_env import (  # noqa: E402
+    DeliveryPotential,
+    EgocentricExtractor,
+    SharedPolicyVecEnv,
+    free_moves,
+    grid_distances,
+)
 from warehouse_env.config import WarehouseConfig  # noqa: E402
+from warehouse_env.core import shortest_distances  # noqa: E402
 
 RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
 
@@ -186,6 +193,110 @@ def test_shaping_adds_gamma_phi_next_minus_phi_and_keeps_the_env_rewards_in_the_
     assert records[0].ret == pytest.approx(-2.0 - 0.3 + 10.0)
 
 
+def test_grid_distances_match_the_envs_shortest_distances_in_a_batch():
+    import torch
+
+    configs = [WarehouseConfig.random(7, 9, 1, 0.35, seed=j) for j in range(20)]
+    free = torch.tensor(np.array([~c.obstacle_mask() for c in configs]))
+    goal = torch.zeros(free.shape)
+    for k, c in enumerate(configs):
+        goal[(k, *c.goals[0])] = 1.0
+    expected = np.array([shortest_distances(c.obstacle_mask(), c.goals[0]) for c in configs], dtype=np.float32)
+    assert (expected < 0).any()  # shelves and walled-off cells are in the batch
+    expected[expected < 0] = 7 * 9
+    np.testing.assert_array_equal(grid_distances(free, goal).numpy(), expected)
+
+
+def test_distance_features_flag_the_moves_that_get_closer_around_a_shelf():
+    import torch
+
+    env = warehouse_env.parallel_env(WarehouseConfig.from_ascii(DETOUR, observation="channels"))
+    observations, _ = env.reset(seed=0)
+    space = env.observation_space("robot_0")
+    obs = torch.as_tensor(observations["robot_0"][None])
+    extractor = EgocentricExtractor(space, features_dim=8, distances="shelves")
+    plain = EgocentricExtractor(space, features_dim=8)
+    window = 3 * 5  # (2 rows - 1) x (2 cols - 1) around the robot
+    with_distances, without = extractor.encode(obs)[0], plain.encode(obs)[0]
+    assert with_distances.shape == (4 * window + 8,) and without.shape == (3 * window + 4,)
+    assert with_distances[-4:].tolist() == [0.0, 0.0, 0.0, 1.0]  # right is the shelf: only down starts the detour
+    distance_plane = with_distances[: 4 * window].reshape(3, 5, 4)[..., 3]
+    assert distance_plane[1, 2] == 0.0  # the robot's own cell
+    assert distance_plane[1, 3] == 1.0  # the shelf
+    assert distance_plane[2, 2] == pytest.approx(-1 / 5)  # one move closer, over rows + cols
+    assert torch.equal(with_distances[: 4 * window].reshape(window, 4)[:, :3].flatten(), without[: 3 * window])
+
+
+CORNER = """
+A B #
+# a b
+"""
+"""robot_0 in the top-left corner: the grid's edge up and left, robot_1 right, a shelf below."""
+
+
+def test_free_moves_leave_out_edges_shelves_and_other_robots():
+    env = warehouse_env.parallel_env(WarehouseConfig.from_ascii(CORNER, observation="channels"))
+    observations, _ = env.reset(seed=0)
+    assert free_moves(observations["robot_0"]).tolist() == [True, True, True, True]  # boxed in: all four
+    assert free_moves(observations["robot_1"]).tolist() == [False, False, False, True]
+    observations, *_ = env.step({"robot_0": RIGHT, "robot_1": DOWN})  # robot_0 bumps, robot_1 steps away
+    assert free_moves(observations["robot_0"]).tolist() == [True, False, False, False]
+
+
+def test_distances_around_robots_lead_around_a_robot_in_the_way():
+    import torch
+
+    env = warehouse_env.parallel_env(WarehouseConfig.from_ascii("A B a\n. . b", observation="channels"))
+    observations, _ = env.reset(seed=0)
+    space = env.observation_space("robot_0")
+    obs = torch.as_tensor(observations["robot_0"][None])
+
+    def flags(distances):
+        return EgocentricExtractor(space, features_dim=8, distances=distances).encode(obs)[0, -4:].tolist()
+
+    assert flags("shelves") == [1.0, 0.0, 0.0, 0.0]  # straight through robot_1
+    assert flags("shelves+robots") == [0.0, 0.0, 0.0, 1.0]  # around it, below
+    with pytest.raises(ValueError, match="distances must be one of"):
+        EgocentricExtractor(space, distances="robots")
+
+
+def test_adapter_gives_masks_per_slot_to_maskable_ppo():
+    config = WarehouseConfig.from_ascii(CORNER, observation="channels")
+    venv = SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(config), 2, seed=0, action_mask=free_moves)
+    obs = venv.reset()
+    masks = venv.action_masks()
+    assert masks.shape == (4, 4) and masks.dtype == bool
+    assert masks[1].tolist() == free_moves(obs[1]).tolist() == [False, False, False, True]
+    assert venv.has_attr("action_masks")
+    np.testing.assert_array_equal(np.stack(VecMonitor(venv).env_method("action_masks")), masks)
+    assert [m.tolist() for m in venv.env_method("action_masks", indices=[1, 3])] == [masks[1].tolist()] * 2
+    venv.step(np.array([RIGHT, DOWN, RIGHT, DOWN]))
+    venv.step(np.array([UP, RIGHT, UP, RIGHT]))  # robot_1 of both copies delivers: its slots idle
+    assert venv.action_masks()[[1, 3]].all() and not venv.action_masks()[0].all()
+    plain = adapter(config)
+    assert not plain.has_attr("action_masks")
+    with pytest.raises(AttributeError, match="without action_mask"):
+        plain.action_masks()
+
+
+def test_masked_ppo_trains_and_never_picks_a_blocked_move(tmp_path):
+    config = dataclasses.replace(TINY_PPO, mask_blocked=True, distances="shelves+robots")
+    env = warehouse_env.env(warehouse_env.paper_case(5))
+    learner = SharedPPOLearner(env, config, seed=0).learn(timesteps=256, progress=False)
+    assert type(learner.model).__name__ == "MaskablePPO"
+    channels = warehouse_env.env(warehouse_env.paper_case(5, observation="channels"))
+    channels.reset(seed=0)
+    obs = [channels.observe(a) for a in channels.possible_agents]
+    for o in obs:
+        for deterministic in (True, False):
+            assert free_moves(o)[learner.predict("robot_0", o, deterministic)]
+    assert all(r["collisions"] == 0 for r in learner.evaluate(2, seed=0))
+    learner.save(tmp_path / "masked.zip")
+    loaded = SharedPPOLearner.load(tmp_path / "masked.zip", env)
+    assert loaded.config == learner.config
+    assert [loaded.predict("robot_0", o) for o in obs] == [learner.predict("robot_0", o) for o in obs]
+
+
 def test_adapter_rejects_bad_input():
     config = lanes()
     with pytest.raises(ValueError, match="n_envs"):
@@ -291,6 +402,10 @@ def test_bad_config_says_what_is_wrong():
         SharedPPOConfig(n_steps=0)
     with pytest.raises(TypeError, match="anneal"):
         SharedPPOConfig(anneal="yes")
+    with pytest.raises(ValueError, match="distances must be one of none, shelves"):
+        SharedPPOConfig(distances=True)
+    with pytest.raises(ValueError, match="MaskablePPO"):
+        SharedDQNConfig(mask_blocked=True)
     with pytest.raises(TypeError, match="WarehouseConfig"):
         SharedPPOLearner("case 5")
 

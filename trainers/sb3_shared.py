@@ -12,6 +12,11 @@ The policy's features are egocentric
 the acting robot and joined with the offset to its delivery point, so what the
 policy learns about "shelf to my right, goal up and to the left" carries over
 to maps it never saw.
+Two options help it most there (both off by default, both on in
+``benchmarks/generalisation.py``): ``distances`` adds the moves to the
+delivery point around the shelves (and the other robots) to the features,
+and ``mask_blocked`` never lets it choose a blocked move (sb3-contrib's
+``MaskablePPO``).
 
 Budgets: ``learn(episodes)`` trains until that many more env-copy episodes
 have ended (the unit of the other trainers; the step size then decays
@@ -38,6 +43,9 @@ from trainers.common import EpisodeLog, play_episode
 from trainers.independent import IndependentLearner, check_checkpoint_path, check_int, check_number
 from warehouse_env.config import WarehouseConfig
 
+DISTANCES = ("none", "shelves", "shelves+robots")
+"""What the policy's distance features go around (``SharedConfig.distances``):
+nothing (no distance features), the shelves, or the shelves and the other robots."""
 CHECKPOINT_FORMAT = "warehouse-rl-shared-policy"
 """The ``format`` entry of a shared-policy checkpoint's ``meta.json``."""
 
@@ -64,6 +72,17 @@ class SharedConfig:
     """Width of both hidden layers of the policy and value heads (PPO) or of the Q head (DQN)."""
     batch_size: int = 256
     """Minibatch size."""
+    distances: str = "none"
+    """Add the moves to the delivery point, computed from the observation, to
+    the policy's features (:class:`~trainers.vec_env.EgocentricExtractor`):
+    ``"shelves"`` around the shelves, ``"shelves+robots"`` around the other
+    robots too; what a planner would tell each robot. ``"none"``: the policy
+    sees only the map around it and must learn to find paths itself."""
+    mask_blocked: bool = False
+    """Never choose a move that the observation shows is blocked (off the
+    grid, into a shelf or into another robot; :func:`~trainers.vec_env.free_moves`),
+    in training and in ``predict``: PPO becomes sb3-contrib's ``MaskablePPO``.
+    PPO only (SB3's DQN has no masks)."""
     shaping: float = 0.5
     """Reward shaping during training: each move earns ``phi(s') - phi(s)`` on
     top of the env's reward, with ``phi`` minus ``shaping`` times the moves left
@@ -81,8 +100,11 @@ class SharedConfig:
         check_number("gamma", self.gamma, low=0.0, high=1.0)
         if self.alpha == 0.0:
             raise ValueError("alpha must be > 0 (a learning rate of 0 learns nothing), got 0")
-        if not isinstance(self.anneal, bool):
-            raise TypeError(f"anneal must be True or False, got {self.anneal!r}")
+        if self.distances not in DISTANCES:
+            raise ValueError(f"distances must be one of {', '.join(DISTANCES)}, got {self.distances!r}")
+        for name in ("anneal", "mask_blocked"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -129,6 +151,8 @@ class SharedDQNConfig(SharedConfig):
         super().__post_init__()
         for name in ("memory", "target_sync", "train_freq"):
             check_int(name, getattr(self, name), minimum=1)
+        if self.mask_blocked:
+            raise ValueError("mask_blocked=True needs ppo-shared (sb3-contrib's MaskablePPO); SB3's DQN has no action masks")
         check_int("learning_starts", self.learning_starts, minimum=0)
         for name in ("exploration_fraction", "epsilon_min"):
             check_number(name, getattr(self, name), low=0.0, high=1.0)
@@ -202,7 +226,7 @@ class SharedPolicyLearner:
     def __init__(self, env, config: SharedConfig | None = None, *, seed: int = 0):
         import torch
 
-        from trainers.vec_env import DeliveryPotential, SharedPolicyVecEnv
+        from trainers.vec_env import DeliveryPotential, SharedPolicyVecEnv, free_moves
 
         config = self.Config() if config is None else config
         if not isinstance(config, self.Config):
@@ -218,8 +242,9 @@ class SharedPolicyLearner:
             self.env_config, max_cycles=min(self.env_config.max_cycles, config.train_max_cycles)
         )
         potential = DeliveryPotential(config.shaping) if config.shaping > 0 else None
+        self._free_moves = free_moves if config.mask_blocked else None
         self.venv = SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(train_config), config.n_envs, seed=self.seed,
-                                       potential=potential, gamma=1.0)
+                                       potential=potential, gamma=1.0, action_mask=self._free_moves)
         self.schedule = _Anneal(config.alpha, config.anneal)
         self.model = self._make_model(self._policy_kwargs())
         self._eval_env = None
@@ -232,7 +257,7 @@ class SharedPolicyLearner:
 
         return {
             "features_extractor_class": EgocentricExtractor,
-            "features_extractor_kwargs": {"features_dim": self.config.features_dim},
+            "features_extractor_kwargs": {"features_dim": self.config.features_dim, "distances": self.config.distances},
             "net_arch": [self.config.hidden, self.config.hidden],
         }
 
@@ -309,7 +334,11 @@ class SharedPolicyLearner:
             )
         if not deterministic and not self._samples_actions:
             raise ValueError(f"{self.algorithm} has no action distribution to sample: use deterministic=True")
-        action, _ = self.model.predict(observation, deterministic=deterministic)
+        if self._free_moves is None:
+            action, _ = self.model.predict(observation, deterministic=deterministic)
+        else:
+            action, _ = self.model.predict(observation, deterministic=deterministic,
+                                           action_masks=self._free_moves(observation))
         return int(action)
 
     def seed_sampling(self, seed: int) -> None:
@@ -392,9 +421,11 @@ class SharedPPOLearner(SharedPolicyLearner):
     """``warehouse-rl train``'s budget when ``--episodes`` is not given (see docs/shared_policy.md)."""
 
     def _make_model(self, policy_kwargs: dict):
-        from stable_baselines3 import PPO
-
         c = self.config
+        if c.mask_blocked:
+            from sb3_contrib import MaskablePPO as PPO
+        else:
+            from stable_baselines3 import PPO
         return PPO(
             "MlpPolicy", self.venv, learning_rate=self.schedule, n_steps=c.n_steps, batch_size=c.batch_size,
             n_epochs=c.n_epochs, gamma=c.gamma, gae_lambda=c.gae_lambda, clip_range=c.clip_range,

@@ -52,7 +52,8 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv
 
 from trainers.common import AgentEpisode
-from warehouse_env.core import shortest_distances
+from trainers.sb3_shared import DISTANCES
+from warehouse_env.core import DELTAS, open_moves, shortest_distances
 
 
 class SharedPolicyVecEnv(VecEnv):
@@ -68,15 +69,22 @@ class SharedPolicyVecEnv(VecEnv):
         potential: optional ``phi(observation) -> float`` for potential-based
             reward shaping (see the module docstring); None: the env's rewards.
         gamma: the discount of the shaping term (1: the plain difference).
+        action_mask: optional ``mask(observation) -> bool array (n_actions,)``
+            of the actions a slot may take; with it the adapter has the
+            ``action_masks()`` that sb3-contrib's ``MaskablePPO`` asks for
+            (:func:`free_moves` is the warehouse's).
     """
 
     def __init__(self, make_env: Callable[[], object], n_envs: int = 4, *, seed: int | None = None,
-                 potential: Callable[[np.ndarray], float] | None = None, gamma: float = 1.0):
+                 potential: Callable[[np.ndarray], float] | None = None, gamma: float = 1.0,
+                 action_mask: Callable[[np.ndarray], np.ndarray] | None = None):
         if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
             raise ValueError(f"n_envs must be an int >= 1 (the number of env copies), got {n_envs!r}")
         if potential is not None and not callable(potential):
             raise TypeError(f"potential must be a callable phi(observation) -> float or None, got {potential!r}")
-        self.potential, self.gamma = potential, float(gamma)
+        if action_mask is not None and not callable(action_mask):
+            raise TypeError(f"action_mask must be a callable mask(observation) -> bool array or None, got {action_mask!r}")
+        self.potential, self.gamma, self.action_mask = potential, float(gamma), action_mask
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
             raise TypeError(f"seed must be an int or None, got {seed!r}")
         self.envs = [make_env() for _ in range(n_envs)]
@@ -192,6 +200,19 @@ class SharedPolicyVecEnv(VecEnv):
             self.finished.append(records)
             self._reset_copy(k, None)
 
+    def action_masks(self) -> np.ndarray:
+        """``(num_envs, n_actions)`` bool: what ``action_mask`` allows for each slot's current observation.
+
+        Idle slots may take any action (it is ignored). Needs ``action_mask``.
+        """
+        if self.action_mask is None:
+            raise AttributeError("this adapter was built without action_mask=, so it has no action masks")
+        masks = np.ones((self.num_envs, self.action_space.n), dtype=bool)
+        for s, observation in enumerate(self._obs):
+            if observation.any():
+                masks[s] = self.action_mask(observation)
+        return masks
+
     def close(self) -> None:
         for env in self.envs:
             env.close()
@@ -212,8 +233,21 @@ class SharedPolicyVecEnv(VecEnv):
         for env in self._slot_envs(indices):
             setattr(env, attr_name, value)
 
+    def has_attr(self, attr_name: str) -> bool:
+        """Whether every env copy has ``attr_name``; ``"action_masks"``: whether the adapter has masks."""
+        if attr_name == "action_masks":
+            return self.action_mask is not None
+        return super().has_attr(attr_name)
+
     def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list:
-        """Call a method of the env copy behind each slot."""
+        """Call a method of the env copy behind each slot.
+
+        ``"action_masks"`` is the adapter's own, per slot (sb3-contrib asks a
+        VecEnv for masks this way).
+        """
+        if method_name == "action_masks":
+            masks = self.action_masks()
+            return [masks[s] for s in (range(self.num_envs) if indices is None else np.atleast_1d(indices))]
         return [getattr(env, method_name)(*method_args, **method_kwargs) for env in self._slot_envs(indices)]
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
@@ -223,6 +257,22 @@ class SharedPolicyVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         """One rgb frame per env copy (needs ``render_mode="rgb_array"``)."""
         return [env.render() for env in self.envs]
+
+
+def free_moves(observation: np.ndarray) -> np.ndarray:
+    """bool ``(4,)``: the moves of a ``"channels"`` observation's robot that nothing blocks.
+
+    A move is blocked where it would leave the grid or enter a shelf (plane
+    0) or another robot's cell (plane 2), the same test as
+    :func:`warehouse_env.core.open_moves` with the robots counted. In the AEC
+    env robots move one at a time, so what the observation shows is what the
+    move meets. A robot boxed in on all four sides gets all four (it must
+    act, and every move is then a collision).
+    """
+    blocked = (observation[0] > 0.5) | (observation[2] > 0.5)
+    r, c = divmod(int(observation[1].argmax()), observation.shape[2])
+    moves = open_moves(blocked)[r, c].astype(bool)
+    return moves if moves.any() else np.ones_like(moves)
 
 
 class DeliveryPotential:
@@ -256,6 +306,33 @@ class DeliveryPotential:
         return -self.scale * moves
 
 
+def grid_distances(free: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+    """Moves from every cell to the goal around the obstacles, for a batch of maps.
+
+    ``free``: bool ``(batch, rows, cols)``, False on obstacles; ``goal``: a
+    ``(batch, rows, cols)`` plane that is positive on each map's goal cell.
+    Returns float ``(batch, rows, cols)``: the same distances as
+    :func:`warehouse_env.core.shortest_distances`, with ``rows * cols`` (more
+    than any path) on obstacles and on cells that cannot reach the goal. Found
+    by relaxing all cells at once until nothing changes (at most the longest
+    path's length in rounds), so it runs inside a batched forward pass.
+    """
+    rows, cols = free.shape[1:]
+    far = float(rows * cols)
+    dist = torch.where((goal > 0.5) & free, 0.0, far)
+    for _ in range(rows * cols):
+        padded = torch.nn.functional.pad(dist, (1, 1, 1, 1), value=far)
+        neighbours = torch.minimum(
+            torch.minimum(padded[:, 1:-1, 2:], padded[:, 1:-1, :-2]),
+            torch.minimum(padded[:, :-2, 1:-1], padded[:, 2:, 1:-1]),
+        )
+        relaxed = torch.where(free, torch.minimum(dist, neighbours + 1.0), far).clamp_(max=far)
+        if torch.equal(relaxed, dist):
+            break
+        dist = relaxed
+    return dist
+
+
 class EgocentricExtractor(BaseFeaturesExtractor):
     """SB3 features of a ``"channels"`` observation, re-centred on the acting robot.
 
@@ -266,36 +343,69 @@ class EgocentricExtractor(BaseFeaturesExtractor):
     signs; one linear layer with ReLU follows. Nothing depends on the robot's
     identity or absolute position, only on what it sees around itself, so
     what is learnt on one map carries over to others.
+
+    ``distances="shelves"`` adds what a planner knows, computed from the same
+    observation (:func:`grid_distances` around the shelves of plane 0): a
+    fourth cropped plane, each cell's moves to the delivery point minus the
+    robot's own, over ``rows + cols`` and clipped to [-1, 1] (1 on shelves,
+    unreachable cells and off the grid), and four flags, one per action, set
+    where that move brings the robot one move closer. ``"shelves+robots"``
+    counts the other robots' cells (plane 2) as blocked too, so the flags
+    lead around a robot parked on its delivery point. These are the
+    "heuristic channels" of learnt multi-robot path finding (DHC, Ma et al.
+    2021): the policy no longer has to rediscover shortest paths on every new
+    map, only how to share them with the other robots.
     """
 
-    def __init__(self, observation_space: spaces.Box, features_dim: int = 128):
+    def __init__(self, observation_space: spaces.Box, features_dim: int = 128, distances: str = "none"):
         super().__init__(observation_space, features_dim)
+        if distances not in DISTANCES:
+            raise ValueError(f"distances must be one of {DISTANCES}, got {distances!r}")
         _, rows, cols = observation_space.shape
-        self.rows, self.cols = rows, cols
-        crop = 3 * (2 * rows - 1) * (2 * cols - 1)
+        self.rows, self.cols, self.distances = rows, cols, distances
+        planes = 3 if distances == "none" else 4
+        crop = planes * (2 * rows - 1) * (2 * cols - 1)
+        extra = 4 if distances == "none" else 8
         self.register_buffer("row_span", torch.arange(2 * rows - 1), persistent=False)
         self.register_buffer("col_span", torch.arange(2 * cols - 1), persistent=False)
         self.register_buffer("scale", torch.tensor([1.0 / rows, 1.0 / cols]), persistent=False)
-        self.linear = torch.nn.Sequential(torch.nn.Linear(crop + 4, features_dim), torch.nn.ReLU())
+        self.register_buffer("deltas", torch.tensor(DELTAS), persistent=False)
+        self.linear = torch.nn.Sequential(torch.nn.Linear(crop + extra, features_dim), torch.nn.ReLU())
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.linear(self.encode(observations))
+
+    def encode(self, observations: torch.Tensor) -> torch.Tensor:
+        """The linear layer's input: the flattened window (cells, then planes) and the extras."""
         rows, cols = self.rows, self.cols
-        batch = observations.shape[0]
+        batch = torch.arange(observations.shape[0], device=observations.device)
         here = observations[:, 1].flatten(1).argmax(1)
         goal = observations[:, 3].flatten(1).argmax(1)
         r, c = here // cols, here % cols
         pad = (cols - 1, cols - 1, rows - 1, rows - 1)
-        planes = torch.stack(
-            [
-                torch.nn.functional.pad(observations[:, 0], pad, value=1.0),
-                torch.nn.functional.pad(observations[:, 2], pad, value=0.0),
-                torch.nn.functional.pad(observations[:, 3], pad, value=0.0),
-            ],
-            dim=1,
-        )
+        planes = [
+            torch.nn.functional.pad(observations[:, 0], pad, value=1.0),
+            torch.nn.functional.pad(observations[:, 2], pad, value=0.0),
+            torch.nn.functional.pad(observations[:, 3], pad, value=0.0),
+        ]
+        offset = torch.stack([goal // cols - r, goal % cols - c], dim=1).float()
+        extra = [offset * self.scale, torch.sign(offset)]
+        if self.distances != "none":
+            with torch.no_grad():
+                blocked = observations[:, 0] > 0.5
+                if self.distances == "shelves+robots":
+                    blocked = (blocked | (observations[:, 2] > 0.5)) & (observations[:, 3] < 0.5)
+                dist = grid_distances(~blocked, observations[:, 3])
+                far = float(rows * cols)
+                own = dist[batch, r, c]
+                relative = ((dist - own[:, None, None]) / (rows + cols)).clamp_(-1.0, 1.0)
+                relative = torch.where((dist < far) & (own < far)[:, None, None], relative, 1.0)
+                planes.append(torch.nn.functional.pad(relative, pad, value=1.0))
+                nr, nc = r[:, None] + self.deltas[:, 0], c[:, None] + self.deltas[:, 1]
+                inside = (nr >= 0) & (nr < rows) & (nc >= 0) & (nc < cols)
+                step = dist[batch[:, None], nr.clamp(0, rows - 1), nc.clamp(0, cols - 1)]
+                extra.append((inside & (step == own[:, None] - 1.0)).float())
         row_idx = (r[:, None] + self.row_span)[:, :, None]
         col_idx = (c[:, None] + self.col_span)[:, None, :]
-        view = planes[torch.arange(batch, device=observations.device)[:, None, None], :, row_idx, col_idx]
-        offset = torch.stack([goal // cols - r, goal % cols - c], dim=1).float()
-        extra = torch.cat([offset * self.scale, torch.sign(offset)], dim=1)
-        return self.linear(torch.cat([view.flatten(1), extra], dim=1))
+        view = torch.stack(planes, dim=1)[batch[:, None, None], :, row_idx, col_idx]
+        return torch.cat([view.flatten(1), *extra], dim=1)
