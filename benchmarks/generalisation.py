@@ -89,8 +89,10 @@ def explain_failures(learner: SharedPolicyLearner, configs: list[WarehouseConfig
     """One line per robot that a greedy episode left undelivered: where it ended up and what blocked it.
 
     For each such robot: its map's index, the cells of its last ``last``
-    moves, its moves left to the delivery point around the shelves, and the
-    same around the robots parked on their delivery points at the end.
+    moves, its moves left from where it ended to the delivery point around the
+    shelves, and the same around the robots parked on their delivery points
+    (with ``finished="park"``, the default; delivered robots leave the grid with
+    ``"remove"``, and then nothing is parked).
     """
     lines = []
     for j, config in enumerate(configs):
@@ -103,14 +105,15 @@ def explain_failures(learner: SharedPolicyLearner, configs: list[WarehouseConfig
 
         play_episode(env, choose, seed=0)
         delivered = env.episode_summary()["delivered"]
-        parked = [config.goals[i] for i, agent in enumerate(env.possible_agents) if delivered[agent]]
+        parked = [config.goals[i] for i, agent in enumerate(env.possible_agents)
+                  if delivered[agent] and config.finished == "park"]
         around_parked = config.obstacle_mask()
         for cell in parked:
             around_parked[cell] = True
         for i, agent in enumerate(env.possible_agents):
             if delivered[agent]:
                 continue
-            here = cells[agent][-1]
+            here = env.unwrapped.world.positions[i]
             shelves = shortest_distances(config.obstacle_mask(), config.goals[i])[here]
             robots = shortest_distances(around_parked, config.goals[i])[here]
             lines.append(
@@ -134,13 +137,14 @@ def main(argv=None) -> None:
     parser.add_argument("--seed", type=int, default=0,
                         help="seeds the policy and the training maps; held-out maps never depend on it "
                              "(default: %(default)s)")
-    parser.add_argument("--distances", choices=DISTANCES, default="shelves+robots",
+    parser.add_argument("--distances", choices=DISTANCES, default=None,
                         help="give the policy the moves to its delivery point around the shelves, or around "
                              "the shelves and the other robots (SharedConfig.distances; none: it finds its own "
-                             "paths) (default: %(default)s)")
-    parser.add_argument("--mask-blocked", action=argparse.BooleanOptionalAction, default=True,
+                             "paths) (default: shelves+robots; a loaded policy keeps its own)")
+    parser.add_argument("--mask-blocked", action=argparse.BooleanOptionalAction, default=None,
                         help="never choose a move into a shelf, the edge or another robot "
-                             "(SharedConfig.mask_blocked, sb3-contrib's MaskablePPO) (default: %(default)s)")
+                             "(SharedConfig.mask_blocked, sb3-contrib's MaskablePPO) (default: on; a loaded "
+                             "policy keeps its own)")
     parser.add_argument("--save", help="write the trained policy here")
     parser.add_argument("--load", help="evaluate this saved policy instead of training one")
     parser.add_argument("--failures", action="store_true",
@@ -166,23 +170,27 @@ def main(argv=None) -> None:
         embedded_preset(args.rows, args.cols, args.max_cycles)
     ]}
 
+    if args.load and (args.distances is not None or args.mask_blocked is not None):
+        parser.error("--distances and --mask-blocked choose how to train; a --load-ed policy keeps the ones it "
+                     "was trained with (see the header line)")
     if args.load:
         learner = SharedPPOLearner.load(args.load)
         how = f"loaded from {args.load}"
     else:
         start = time.perf_counter()
-        config = SharedPPOConfig(distances=args.distances, mask_blocked=args.mask_blocked)
+        config = SharedPPOConfig(distances=args.distances or "shelves+robots",
+                                 mask_blocked=args.mask_blocked is not False)
         learner = SharedPPOLearner(train_config, config, seed=args.seed)
         learner.learn(timesteps=args.timesteps, progress=True)
         how = (f"trained {learner.timesteps_done} robot steps, {learner.episodes_done} episodes, "
                f"{time.perf_counter() - start:.0f} s")
         if args.save:
             learner.save(args.save)
-    untrained = SharedPPOLearner(train_config, learner.config, seed=args.seed)
+    untrained = SharedPPOLearner(train_config, learner.config, seed=learner.seed)
     features = (f"distances={learner.config.distances}, mask_blocked={learner.config.mask_blocked}, "
                 f"shaping={learner.config.shaping}")
     print(f"shared PPO policy ({features}) on {args.rows}x{args.cols}, {args.robots} robots, density {args.density}, "
-          f"a new map every episode, episodes of at most {args.max_cycles} cycles, seed {args.seed}: {how}")
+          f"a new map every episode, episodes of at most {args.max_cycles} cycles, seed {learner.seed}: {how}")
     print()
     print("| maps | policy | actions | n | success rate | optimality fraction | collisions / robot |")
     print("|---|---|---|---|---|---|---|")

@@ -3,6 +3,7 @@
 import pytest
 
 pytest.importorskip("stable_baselines3")
+pytest.importorskip("sb3_contrib")
 
 import warehouse_env  # noqa: E402
 from trainers.sb3_shared import SharedPPOConfig, SharedPPOLearner  # noqa: E402
@@ -22,6 +23,12 @@ def test_failures_name_every_undelivered_robot_and_its_distance(bench):
     assert bench.score(learner, maps)["success"] < 1.0
     assert len(lines) == sum(not row["delivered"] for row in rows) > 0
     assert all(line.startswith(("map 0, ", "map 1, ", "map 2, ")) and "around the shelves" in line for line in lines)
+
+
+def test_load_refuses_training_options(bench, capsys):
+    with pytest.raises(SystemExit):
+        bench.main(["--load", "policy.zip", "--distances", "shelves"])
+    assert "a --load-ed policy keeps" in capsys.readouterr().err
 
 
 def test_the_embedded_preset_keeps_case_5_and_fills_the_rest_with_shelves(bench):

@@ -237,6 +237,7 @@ A B #
 def test_free_moves_leave_out_edges_shelves_and_other_robots():
     env = warehouse_env.parallel_env(WarehouseConfig.from_ascii(CORNER, observation="channels"))
     observations, _ = env.reset(seed=0)
+    assert free_moves(np.zeros_like(observations["robot_0"])).all()  # an idle slot: no robot, any action
     assert free_moves(observations["robot_0"]).tolist() == [True, True, True, True]  # boxed in: all four
     assert free_moves(observations["robot_1"]).tolist() == [False, False, False, True]
     observations, *_ = env.step({"robot_0": RIGHT, "robot_1": DOWN})  # robot_0 bumps, robot_1 steps away
@@ -280,6 +281,7 @@ def test_adapter_gives_masks_per_slot_to_maskable_ppo():
 
 
 def test_masked_ppo_trains_and_never_picks_a_blocked_move(tmp_path):
+    pytest.importorskip("sb3_contrib")
     config = dataclasses.replace(TINY_PPO, mask_blocked=True, distances="shelves+robots")
     env = warehouse_env.env(warehouse_env.paper_case(5))
     learner = SharedPPOLearner(env, config, seed=0).learn(timesteps=256, progress=False)
@@ -359,6 +361,26 @@ def test_save_load_predict_gives_identical_actions(tmp_path):
         learner.predict("robot_0", np.zeros((10, 10)))
     with pytest.raises(ValueError, match="not a dqn-shared checkpoint"):
         SharedDQNLearner.load(tmp_path / "policy.zip", env)
+
+
+def test_checkpoints_from_before_the_distance_and_mask_options_load_with_them_off(tmp_path):
+    import json
+    import zipfile
+
+    learner = SharedPPOLearner(lanes(), TINY_PPO, seed=0)
+    learner.save(tmp_path / "new.zip")
+    with zipfile.ZipFile(tmp_path / "new.zip") as archive:
+        meta = json.loads(archive.read("meta.json"))
+        model = archive.read("sb3_model.zip")
+    for name in ("distances", "mask_blocked"):
+        del meta["config"][name]
+    with zipfile.ZipFile(tmp_path / "old.zip", "w") as archive:
+        archive.writestr("meta.json", json.dumps(meta))
+        archive.writestr("sb3_model.zip", model)
+    old = SharedPPOLearner.load(tmp_path / "old.zip")
+    assert (old.config.distances, old.config.mask_blocked) == ("none", False)
+    obs = old.venv.reset()
+    assert [old.predict("robot_0", o) for o in obs] == [learner.predict("robot_0", o) for o in obs]
 
 
 def test_sampled_actions_follow_the_policy_and_repeat_under_the_same_seed():

@@ -32,9 +32,11 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
+import typing
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -43,7 +45,8 @@ from trainers.common import EpisodeLog, play_episode
 from trainers.independent import IndependentLearner, check_checkpoint_path, check_int, check_number
 from warehouse_env.config import WarehouseConfig
 
-DISTANCES = ("none", "shelves", "shelves+robots")
+Distances = Literal["none", "shelves", "shelves+robots"]
+DISTANCES = typing.get_args(Distances)
 """What the policy's distance features go around (``SharedConfig.distances``):
 nothing (no distance features), the shelves, or the shelves and the other robots."""
 CHECKPOINT_FORMAT = "warehouse-rl-shared-policy"
@@ -72,7 +75,7 @@ class SharedConfig:
     """Width of both hidden layers of the policy and value heads (PPO) or of the Q head (DQN)."""
     batch_size: int = 256
     """Minibatch size."""
-    distances: str = "none"
+    distances: Distances = "none"
     """Add the moves to the delivery point, computed from the observation, to
     the policy's features (:class:`~trainers.vec_env.EgocentricExtractor`):
     ``"shelves"`` around the shelves, ``"shelves+robots"`` around the other
@@ -323,7 +326,9 @@ class SharedPolicyLearner:
         ``deterministic``: the greedy action (True) or, for PPO, one drawn from
         the policy's distribution (False; PPO's own way of acting, drawn with
         torch's generator, which :meth:`seed_sampling` seeds). SB3's DQN has no
-        distribution to draw from: ``dqn-shared`` accepts only True.
+        distribution to draw from: ``dqn-shared`` accepts only True. With
+        ``mask_blocked`` the action is drawn among :func:`~trainers.vec_env.free_moves`
+        (``self.model.predict`` called directly, without ``action_masks=``, is not masked).
         """
         shape = self.venv.observation_space.shape
         observation = np.asarray(observation)
@@ -423,7 +428,12 @@ class SharedPPOLearner(SharedPolicyLearner):
     def _make_model(self, policy_kwargs: dict):
         c = self.config
         if c.mask_blocked:
-            from sb3_contrib import MaskablePPO as PPO
+            try:
+                from sb3_contrib import MaskablePPO as PPO
+            except ModuleNotFoundError as err:
+                raise ModuleNotFoundError(
+                    "mask_blocked=True needs sb3-contrib (its MaskablePPO): pip install 'warehouse-env[sb3]'"
+                ) from err
         else:
             from stable_baselines3 import PPO
         return PPO(

@@ -269,6 +269,8 @@ def free_moves(observation: np.ndarray) -> np.ndarray:
     move meets. A robot boxed in on all four sides gets all four (it must
     act, and every move is then a collision).
     """
+    if not observation[1].any():  # an idle slot's all-zero observation: no robot, any action
+        return np.ones(len(DELTAS), dtype=bool)
     blocked = (observation[0] > 0.5) | (observation[2] > 0.5)
     r, c = divmod(int(observation[1].argmax()), observation.shape[2])
     moves = open_moves(blocked)[r, c].astype(bool)
@@ -351,7 +353,8 @@ class EgocentricExtractor(BaseFeaturesExtractor):
     unreachable cells and off the grid), and four flags, one per action, set
     where that move brings the robot one move closer. ``"shelves+robots"``
     counts the other robots' cells (plane 2) as blocked too, so the flags
-    lead around a robot parked on its delivery point. These are the
+    lead around a robot parked on its delivery point; where robots cut off
+    every way, the plane is all 1 and no flag is set. These are the
     "heuristic channels" of learnt multi-robot path finding (DHC, Ma et al.
     2021): the policy no longer has to rediscover shortest paths on every new
     map, only how to share them with the other robots.
