@@ -27,7 +27,7 @@ to the delivery point around the shelves and around the robots parked on
 their delivery points.
 
 Run: ``python benchmarks/generalisation.py [--timesteps N] [--maps M] [--seed S]
-[--distances WHAT] [--no-mask-blocked] [--save PATH | --load PATH] [--failures] [--quick]``.
+[--distances WHAT] [--no-mask-blocked] [--save PATH | --load PATH] [--failures] [--no-baseline] [--quick]``.
 """
 
 from __future__ import annotations
@@ -150,6 +150,9 @@ def main(argv=None) -> None:
     parser.add_argument("--failures", action="store_true",
                         help="after the table, one line per robot that greedy actions left undelivered "
                              "on the held-out maps: where it ended up and what was in its way")
+    parser.add_argument("--no-baseline", action="store_true",
+                        help="leave out the untrained policy's rows (the slowest to play: it never delivers), "
+                             "for example to score a --load-ed policy again")
     parser.add_argument("--quick", action="store_true", help="2 robots, 20k steps, 10 maps: a smoke run")
     args = parser.parse_args(argv)
     if args.quick:
@@ -195,7 +198,8 @@ def main(argv=None) -> None:
     print("| maps | policy | actions | n | success rate | optimality fraction | collisions / robot |")
     print("|---|---|---|---|---|---|---|")
     for name, configs in map_sets.items():
-        for label, policy in (("untrained", untrained), ("trained", learner)):
+        policies = (("trained", learner),) if args.no_baseline else (("untrained", untrained), ("trained", learner))
+        for label, policy in policies:
             for actions, deterministic in (("greedy", True), ("sampled", False)):
                 s = score(policy, configs, deterministic)
                 print(f"| {name} | {label} | {actions} | {s['maps']} | {s['success']:.1%} | "
