@@ -107,14 +107,15 @@ def explain_failures(learner: SharedPolicyLearner, configs: list[WarehouseConfig
         delivered = env.episode_summary()["delivered"]
         parked = [config.goals[i] for i, agent in enumerate(env.possible_agents)
                   if delivered[agent] and config.finished == "park"]
-        around_parked = config.obstacle_mask()
+        shelves_mask = config.obstacle_mask()
+        around_parked = shelves_mask.copy()
         for cell in parked:
             around_parked[cell] = True
         for i, agent in enumerate(env.possible_agents):
             if delivered[agent]:
                 continue
             here = env.unwrapped.world.positions[i]
-            shelves = shortest_distances(config.obstacle_mask(), config.goals[i])[here]
+            shelves = shortest_distances(shelves_mask, config.goals[i])[here]
             robots = shortest_distances(around_parked, config.goals[i])[here]
             lines.append(
                 f"map {j}, {agent}: last {last} moves between {sorted(set(cells[agent][-last:]))}; "
