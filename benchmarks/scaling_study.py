@@ -19,7 +19,7 @@ each with the observation mode the preset trains it on (``tuned``: the
 unless ``--observation ALGO=MODE`` names another (``q=paper``: the report's
 grid, on which the claim is about a Q-table that grows with the system).
 
-Run: ``python benchmarks/scaling_study.py [--quick] [--out DIR] [--jobs 2] [--resume]``.
+Run: ``python benchmarks/scaling_study.py [--quick] [--out DIR] [--jobs 2] [--resume | --force]``.
 ``--quick``: grids 10 and 16, 1, 2 and 4 robots, one seed, a cap of 300 episodes.
 Writes ``scaling.md``, ``scaling.csv`` and ``scaling.png`` to ``--out``.
 """
@@ -36,7 +36,8 @@ from pathlib import Path
 from trainers.analysis import episodes_to_reach, optimum_returns, pyplot
 from trainers.commands.reproduce import parse_int_list
 from trainers.common import read_log
-from trainers.experiments import RunSpec, run_all
+from trainers.experiments import RunSpec, claim_folders, run_all
+from trainers.files import atomic_file, save_figure, write_text
 from trainers.presets import learner_config, preset_observation
 from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig
 
@@ -114,7 +115,7 @@ def plot(rows: list[dict], path: Path, *, cap: int, title: str) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -155,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default="results/scaling", help="output folder (default: %(default)s)")
     parser.add_argument("--quick", action="store_true", help="grids 10,16; robots 1,2,4; 1 seed; cap 300")
     parser.add_argument("--resume", action="store_true",
-                        help="keep the finished runs of an earlier, interrupted call with the same --out and settings")
+                        help="continue an earlier call with the same --out and settings: finished runs are kept, "
+                             "unfinished ones go on from their last checkpoint")
+    parser.add_argument("--force", action="store_true", help="replace the runs and tables already in --out")
     args = parser.parse_args(argv)
     if args.quick:
         args.grids, args.robots, args.seeds, args.cap = "10,16", "1,2,4", 1, 300
@@ -183,7 +186,13 @@ def main(argv: list[str] | None = None) -> int:
         for p in points
     }
     start = time.perf_counter()
-    run_all([s for p in points for s in specs[p]], jobs=args.jobs, desc="scaling study", resume=args.resume)
+    flat = [s for p in points for s in specs[p]]
+    try:
+        claim_folders(flat, root=out, outputs=("scaling.csv", "scaling.md", "scaling.png"), force=args.force,
+                      resume=args.resume)
+    except ValueError as err:
+        raise SystemExit(f"scaling_study: error: {err}") from None
+    run_all(flat, jobs=args.jobs, desc="scaling study", resume=args.resume)
     seconds = time.perf_counter() - start
     rows = []
     for grid, n, algorithm in points:
@@ -191,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         reached = [episodes_to_reach(read_log(s.log), target, args.window) for s in specs[grid, n, algorithm]]
         rows.append({"grid": grid, "robots": n, "algorithm": algorithm, "optimum": target / TARGET,
                      "episodes": reached, "median": median_or_none(reached)})
-    with (out / "scaling.csv").open("w", newline="") as f:
+    with atomic_file(out / "scaling.csv", "w") as f:
         writer = csv.writer(f)
         writer.writerow(["grid", "robots", "algorithm", "optimum_per_robot", "median_episodes", "episodes_per_seed"])
         for r in rows:
@@ -201,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
     title = (f"episodes to {TARGET:.0%} of the optimum (trailing {args.window}), preset {args.preset} ({seen}), "
              f"{args.seeds} seed(s), cap {args.cap}, {args.max_cycles} cycles")
     table = markdown(rows, args.cap)
-    (out / "scaling.md").write_text(f"# Scaling study: {title}\n\n{table}")
+    write_text(out / "scaling.md", f"# Scaling study: {title}\n\n{table}")
     plot(rows, out / "scaling.png", cap=args.cap, title=title)
     print(table)
     print(f"{len(points) * args.seeds} runs in {seconds:.0f} s with {args.jobs} jobs; wrote {out}/scaling.md, "

@@ -300,14 +300,6 @@ def test_human_rendering_without_pygame_fails_when_the_env_is_made(factory, monk
     factory(paper_case(1), render_mode="rgb_array").reset(seed=0)  # the other modes need no pygame
 
 
-def test_parallel_step_after_the_episode_returns_empty_dicts():
-    env = warehouse_env.parallel_env(WarehouseConfig.from_ascii("A a"))
-    env.reset(seed=0)
-    env.step({"robot_0": 0})
-    assert env.agents == []
-    assert env.step({"robot_0": 0}) == ({}, {}, {}, {}, {})
-
-
 @pytest.mark.parametrize("call", ["observe", "observation_space", "action_space"])
 def test_an_unknown_robot_name_lists_the_robots(call):
     env = warehouse_env.env(paper_case(2))

@@ -201,12 +201,12 @@ def test_scaling_layout_mirrors_spawns_through_the_centre(load_benchmark):
         module.opposite_layout(10, 9)
 
 
-def test_resume_keeps_finished_runs_of_the_same_spec_only(tmp_path):
+def test_resume_keeps_finished_runs_of_the_same_spec_only(tmp_path, capsys):
     out = tmp_path / "rep"
 
-    def command(episodes):
+    def command(episodes, again="--resume"):
         return ["reproduce", "--out", str(out), "--cases", "1", "--seeds", "1", "--episodes", str(episodes),
-                "--max-cycles", "30", "--jobs", "1", "--quiet", "--resume"]
+                "--max-cycles", "30", "--jobs", "1", "--quiet", again]
 
     assert main(command(5)) == 0
     result_file = out / "case1-q" / "seed0" / "result.json"
@@ -215,7 +215,10 @@ def test_resume_keeps_finished_runs_of_the_same_spec_only(tmp_path):
     result_file.write_text(json.dumps(saved))
     assert main(command(5)) == 0
     assert json.loads((out / "summary.json").read_text())["cases"][0]["per_run"][0]["seconds"] == -1.0
-    assert main(command(6)) == 0
+    capsys.readouterr()
+    assert main(command(6)) == 2
+    assert "holds a run of other settings (episodes: 5 -> 6)" in capsys.readouterr().err
+    assert main(command(6, "--force")) == 0
     rerun = json.loads((out / "summary.json").read_text())["cases"][0]["per_run"][0]
     assert rerun["seconds"] >= 0 and len(read_log(rerun["log"])) == 6
     rerun_result = out / "case1-q" / "seed0" / "result.json"

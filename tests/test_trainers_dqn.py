@@ -112,7 +112,10 @@ CONFIGS = {
 
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 def test_stacked_networks_match_a_per_agent_reference(name, tmp_path):
-    """Same actions, same logs, same weights (to float32 rounding) over a few hundred moves of three robots."""
+    """Same actions, same logs, same weights (to float32 rounding) over a few hundred moves of three robots.
+
+    The tolerance allows for float32 sums taken in another order (the BLAS kernel differs between CPUs):
+    over a hundred updates the weights drift apart by up to a few 1e-4."""
     config = CONFIGS[name]
     stacked = DQNLearner(three_robot_env(), config, seed=5).learn(12, log=tmp_path / "stacked.csv", progress=False)
     reference = PerAgentDQN(three_robot_env(), config, seed=5).learn(12, log=tmp_path / "reference.csv",
@@ -125,9 +128,9 @@ def test_stacked_networks_match_a_per_agent_reference(name, tmp_path):
     for i in range(3):
         w1, _, w2, _, w3, _ = (p[i] for p in stacked.nets.param_layers)
         for ours, theirs in zip((w1, w2, w3), reference.weights(i)):
-            torch.testing.assert_close(ours, theirs, rtol=1e-4, atol=1e-5)
+            torch.testing.assert_close(ours, theirs, rtol=1e-3, atol=1e-3)
         target_w3 = stacked.nets.layers(stacked.nets.target)[4][i]
-        torch.testing.assert_close(target_w3, reference.target[i][4].weight.detach().T, rtol=1e-4, atol=1e-5)
+        torch.testing.assert_close(target_w3, reference.target[i][4].weight.detach().T, rtol=1e-3, atol=1e-3)
 
 
 def test_agents_learn_independently():

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from trainers.files import save_figure
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import shortest_distances
 from warehouse_env.planning import optimal_plan
@@ -287,6 +288,6 @@ def plot_cumulative(
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
     return path

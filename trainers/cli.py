@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
+from trainers.runs import Stopped
+
 COMMAND_MODULES = (
-    "plan", "reproduce", "sweep", "train",
+    "plan", "reproduce", "sweep", "train", "evaluate",
 )
 """Modules (under ``trainers.commands``) that register a sub-command, in help order."""
 
@@ -28,13 +31,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _os_error(err: OSError) -> str:
+    """An OSError as one line that names the file: ``runs/x: Is a directory``."""
+    if err.filename is None:
+        return str(err)
+    return f"{err.filename}: {err.strerror or err}"
+
+
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; a mistake in its input is one ``warehouse-rl COMMAND: error: ...`` line and exit 2."""
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, TypeError, FileNotFoundError) as err:
-        print(f"warehouse-rl {args.command}: error: {err}", file=sys.stderr)
-        return 2
+    except (ValueError, TypeError) as err:
+        message = str(err)
+    except OSError as err:
+        if isinstance(err, BrokenPipeError):  # the reader went away (``| head``): stop quietly
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 0
+        message = _os_error(err)
+    except Stopped:  # stopped cleanly by a signal; the command has said what it saved
+        return 130
+    except KeyboardInterrupt:
+        print(f"warehouse-rl {args.command}: interrupted; what it had saved stands (the files it writes "
+              "are replaced whole or not at all): run it again with --resume to continue", file=sys.stderr)
+        return 130
+    print(f"warehouse-rl {args.command}: error: {message}", file=sys.stderr)
+    return 2
 
 
 if __name__ == "__main__":

@@ -125,3 +125,13 @@ def read_log(path: str | Path) -> list[dict]:
         row["delivered"] = int(row["delivered"])
         row["truncated"] = int(row["truncated"])
     return rows
+
+
+def write_log(path: str | Path, rows: Iterable[dict]) -> None:
+    """Write a whole ``episodes.csv`` at once, atomically (see :func:`trainers.files.atomic_file`)."""
+    from trainers.files import atomic_file
+
+    with atomic_file(path, "w") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)

@@ -34,8 +34,6 @@ in order, all with targets from the same target network.
 
 from __future__ import annotations
 
-import pickle
-import zipfile
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +41,10 @@ from typing import Literal
 
 import numpy as np
 
+from trainers.files import atomic_file
 from trainers.independent import (
+    UNREADABLE,
+    CheckpointError,
     IndependentLearner,
     LearnerConfig,
     check_checkpoint_path,
@@ -371,8 +372,8 @@ class StackedQNetworks:
         for name in ("params", "target", "exp_avg", "exp_avg_sq"):
             buffer = getattr(self, name)
             if state[name].shape != buffer.shape:
-                raise ValueError(
-                    f"checkpoint {name} has shape {tuple(state[name].shape)}, this env's networks need "
+                raise CheckpointError(
+                    f"its {name} has shape {tuple(state[name].shape)}, this env's networks need "
                     f"{tuple(buffer.shape)}: load it with the env (and config) it was trained with"
                 )
             buffer.copy_(state[name])
@@ -448,7 +449,7 @@ class ReplayMemory:
     def load_state_dict(self, state: dict) -> None:
         used = state["obs"].shape[1]
         if used > self.capacity or state["obs"].shape[2] != self.obs.shape[2]:
-            raise ValueError("the checkpoint's replay memory does not fit this config's memory or this env")
+            raise CheckpointError("its replay memory does not fit this config's memory or this env")
         for name in ("obs", "next_obs", "action", "reward", "not_done"):
             getattr(self, name)[:, :used] = state[name].numpy()
         self.size[:] = state["size"].numpy()
@@ -569,12 +570,12 @@ class DQNLearner(IndependentLearner):
 
     # ------------------------------------------------------------- checkpoint
     def save(self, path: str | Path) -> None:
-        """Write a ``torch.save`` checkpoint: weights, optimiser state, memories, counters, generators."""
+        """Write a ``torch.save`` checkpoint (atomically): weights, optimiser state, memories, counters,
+        generators."""
         torch = self.nets.torch
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save({"common": self._common_state(), "nets": self.nets.state_dict(),
-                    "memory": self.memory.state_dict()}, path)
+        with atomic_file(path) as f:
+            torch.save({"common": self._common_state(), "nets": self.nets.state_dict(),
+                        "memory": self.memory.state_dict()}, f)
 
     @classmethod
     def load(cls, path: str | Path, env) -> DQNLearner:
@@ -584,14 +585,18 @@ class DQNLearner(IndependentLearner):
         path = check_checkpoint_path(path)
         try:
             state = torch.load(path, weights_only=True)
-        except (RuntimeError, EOFError, OSError, ValueError, pickle.UnpicklingError, zipfile.BadZipFile) as err:
-            raise ValueError(
-                f"{path} is not a readable DQN checkpoint (truncated, or not written by DQNLearner.save): {err}"
-            ) from err
-        if not isinstance(state, dict) or not {"common", "nets", "memory"} <= state.keys():
-            raise ValueError(f"{path} is a torch file but not a DQN checkpoint written by DQNLearner.save")
-        common, nets, memory = state["common"], state["nets"], state["memory"]
-        learner = cls._from_common_state(common, env, path)
-        learner.nets.load_state_dict(nets)
-        learner.memory.load_state_dict(memory)
+            if not isinstance(state, dict) or not {"common", "nets", "memory"} <= state.keys():
+                raise KeyError("common, nets, memory")
+            learner = cls._from_common_state(state["common"], env, path)
+            learner.nets.load_state_dict(state["nets"])
+            learner.memory.load_state_dict(state["memory"])
+        except CheckpointError as err:
+            if str(path) in str(err):
+                raise
+            raise CheckpointError(f"{path}: {err}") from None
+        except (*UNREADABLE, AttributeError) as err:
+            raise CheckpointError(
+                f"{path} is not a readable DQN checkpoint: it is damaged or truncated, or was not written "
+                f"by DQNLearner.save ({type(err).__name__}); train again, or give another checkpoint"
+            ) from None
         return learner

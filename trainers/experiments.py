@@ -14,6 +14,7 @@ import dataclasses
 import importlib
 import json
 import multiprocessing
+import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
@@ -22,6 +23,16 @@ from pathlib import Path
 
 from trainers.analysis import episodes_to_reach, last_window_means
 from trainers.common import read_log
+from trainers.files import write_text
+from trainers.runs import (
+    DEFAULT_CHECKPOINT_EVERY,
+    Stopped,
+    StopRequest,
+    refuse_existing,
+    remove,
+    resume_learner,
+    train_to,
+)
 from warehouse_env.config import WarehouseConfig
 
 
@@ -51,6 +62,9 @@ class RunSpec:
     episodes of the reward per agent has reached it."""
     chunk: int = 25
     """Episodes between the checks of ``stop_at``."""
+    checkpoint_every: int = DEFAULT_CHECKPOINT_EVERY
+    """Episodes between the run's checkpoints (0: only at the end and when stopped); not a setting of the
+    outcome, so left out of :meth:`key`."""
 
     @property
     def log(self) -> Path:
@@ -62,33 +76,85 @@ class RunSpec:
         """The run's ``result.json``: what :func:`run_one` returned, with the spec it ran."""
         return Path(self.out) / "result.json"
 
+    @property
+    def settings_file(self) -> Path:
+        """The run's ``run.json``: its :func:`settings`, written when it starts."""
+        return Path(self.out) / "run.json"
+
     def key(self) -> str:
         """Everything that determines the run's outcome, as text (``out`` aside)."""
-        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "out"}
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in _NOT_SETTINGS}
         return repr(sorted(fields.items()))
 
 
-def run_one(spec: RunSpec) -> dict:
+def settings(spec: RunSpec) -> dict:
+    """Everything that determines the run's outcome (``out`` and ``checkpoint_every`` aside), as JSON data."""
+    fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec) if f.name not in _NOT_SETTINGS}
+    for name in ("env_config", "learner_config"):
+        fields[name] = dataclasses.asdict(fields[name])
+    return json.loads(json.dumps(fields, default=str))
+
+
+_NOT_SETTINGS = ("out", "checkpoint_every")
+
+
+def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    """``name: old -> new`` for every entry that differs, nested dicts named by their path."""
+    found = []
+    for name in sorted(set(old) | set(new)):
+        a, b = old.get(name), new.get(name)
+        if isinstance(a, dict) and isinstance(b, dict):
+            found += _differences(a, b, f"{prefix}{name}.")
+        elif a != b:
+            found.append(f"{prefix}{name}: {a!r} -> {b!r}")
+    return found
+
+
+_stop_event = None
+"""Set by the parent process to ask every worker to stop after its current episode."""
+_stop_request: StopRequest | None = None
+"""SIGINT/SIGTERM in a worker: stop after the current episode (twice: at once)."""
+
+
+def _should_stop() -> bool:
+    return (_stop_event is not None and _stop_event.is_set()) or (
+        _stop_request is not None and _stop_request.requested)
+
+
+def run_one(spec: RunSpec, resume: bool = False) -> dict | None:
     """Train and evaluate one run; return its seed, episodes trained, last-window means, greedy rows,
-    wall-clock and CPU seconds.
+    wall-clock and CPU seconds; None when it was asked to stop first (its checkpoint then matches its log).
 
     ``last`` is ``{agent: {metric: mean over the last window}}``; ``greedy`` the
     rows of :meth:`evaluate` (one per agent and evaluation episode).
+    ``resume``: continue from the checkpoint in the run's folder, if any.
     """
     from trainers.registry import ALGORITHMS
     from warehouse_env import env as make_env
 
+    if _should_stop():
+        return None
     start, cpu = time.perf_counter(), time.process_time()
-    learner = ALGORITHMS[spec.algorithm](make_env(spec.env_config), config=spec.learner_config, seed=spec.seed)
-    if spec.stop_at is None:
-        learner.learn(spec.episodes, log=spec.log, progress=False)
-    else:
-        done = 0
-        while done < spec.episodes:
-            learner.learn(min(spec.chunk, spec.episodes - done), log=spec.log, progress=False)
-            done = min(done + spec.chunk, spec.episodes)
-            if episodes_to_reach(read_log(spec.log), spec.stop_at, spec.window) is not None:
-                break
+    cls = ALGORITHMS[spec.algorithm]
+    env = make_env(spec.env_config)
+    checkpoint = spec.out / f"checkpoint{cls.checkpoint_suffix}"
+    learner = resume_learner(cls, checkpoint, spec.log, env) if resume else None
+    if learner is None:
+        remove([spec.result_file, checkpoint])
+        write_text(spec.settings_file, json.dumps(settings(spec), indent=1))
+        learner = cls(env, config=spec.learner_config, seed=spec.seed)
+
+    def reached() -> bool:
+        done = learner.episodes_done
+        return (spec.stop_at is not None and done > 0 and done % spec.chunk == 0
+                and episodes_to_reach(read_log(spec.log), spec.stop_at, spec.window) is not None)
+
+    while learner.episodes_done < spec.episodes and not reached():
+        end = spec.episodes if spec.stop_at is None else \
+            min((learner.episodes_done // spec.chunk + 1) * spec.chunk, spec.episodes)
+        if not train_to(learner, end, checkpoint=checkpoint, log=spec.log, checkpoint_every=spec.checkpoint_every,
+                        should_stop=_should_stop):
+            return None
     greedy = learner.evaluate(episodes=spec.eval_episodes)
     result = {
         "seed": spec.seed,
@@ -98,7 +164,7 @@ def run_one(spec: RunSpec) -> dict:
         "seconds": round(time.perf_counter() - start, 2),
         "cpu_seconds": round(time.process_time() - cpu, 2),
     }
-    spec.result_file.write_text(json.dumps({"spec": spec.key(), "result": result}))
+    write_text(spec.result_file, json.dumps({"spec": spec.key(), "result": result}))
     return result
 
 
@@ -108,11 +174,55 @@ def finished_result(spec: RunSpec) -> dict | None:
         saved = json.loads(spec.result_file.read_text())
     except (FileNotFoundError, ValueError):
         return None
-    return saved["result"] if saved.get("spec") == spec.key() else None
+    return saved["result"] if isinstance(saved, dict) and saved.get("spec") == spec.key() else None
 
 
-def _init_worker() -> None:
-    """One torch thread per worker process (when torch is installed)."""
+RUN_FILES = ("episodes.csv", "result.json", "run.json", "checkpoint.*")
+"""What a run writes into its folder."""
+
+
+def claim_folders(specs: Sequence[RunSpec], *, root: Path, outputs: Sequence[str] = (), force: bool,
+                  resume: bool) -> None:
+    """Check, before anything runs, that the runs may write their folders under ``root``.
+
+    Without ``force`` or ``resume`` any file a run or the command (``outputs``,
+    names or patterns under ``root``) would write is refused. With ``resume``
+    a run folder that holds a run of other settings is refused. With
+    ``force`` those files are deleted (nothing else is).
+    """
+    found = [p for name in outputs for p in root.glob(name) if p.is_file()] if root.is_dir() else []
+    for spec in specs:
+        found += refuse_existing(Path(spec.out), RUN_FILES, force=True, resume=None)
+    if found and not force and not resume:
+        shown = ", ".join(str(p.relative_to(root)) if p.is_relative_to(root) else str(p) for p in found[:3])
+        more = f" and {len(found) - 3} more files" if len(found) > 3 else ""
+        raise ValueError(f"--out {root} already holds {shown}{more}: pass --resume to continue those runs, "
+                         "--force to replace them, or give another --out")
+    if force:
+        if resume:
+            raise ValueError("--resume continues the runs in --out and --force replaces them: give one of them")
+        remove(found)
+        return
+    for spec in specs:
+        if spec.settings_file.exists():
+            try:
+                old = json.loads(spec.settings_file.read_text())
+            except ValueError:
+                old = {}
+            changed = _differences(old, settings(spec))
+            if changed:
+                raise ValueError(f"--resume: {spec.out} holds a run of other settings ({'; '.join(changed[:3])}): "
+                                 "run the command with the settings it had, --force to replace it, or another --out")
+        elif spec.result_file.exists() and finished_result(spec) is None:
+            raise ValueError(f"--resume: {spec.out} holds the result of a run of other settings: run the command "
+                             "with the settings it had, --force to replace it, or another --out")
+
+
+def _init_worker(stop_event) -> None:
+    """One torch thread per worker process (when torch is installed); stop on the parent's word or a signal."""
+    global _stop_event, _stop_request
+    _stop_event = stop_event
+    _stop_request = StopRequest(message=None).__enter__()
     try:
         torch = importlib.import_module("torch")
     except ModuleNotFoundError:
@@ -145,7 +255,11 @@ def run_all(
 
     The progress bar counts the episodes logged by all runs. The first run to
     fail stops the others and re-raises its error. ``resume``: a run whose
-    folder holds the ``result.json`` of the same spec is not run again.
+    folder holds the ``result.json`` of the same spec is not run again, and an
+    unfinished one continues from its checkpoint. Ctrl-C (or SIGTERM) stops
+    every run after its current episode with a checkpoint that matches its
+    log, then raises ``KeyboardInterrupt``; a second Ctrl-C stops at once.
+    Check the folders with :func:`claim_folders` first.
     """
     from tqdm.auto import tqdm
 
@@ -160,23 +274,39 @@ def run_all(
     results: list[dict | None] = [finished_result(s) if resume else None for s in specs]
     todo = [k for k, r in enumerate(results) if r is None]
     context = multiprocessing.get_context("spawn")
+    stop = context.Event()
     total = sum(s.episodes for s in specs)
     with (
+        StopRequest(message=None) as parent_stop,
         ProcessPoolExecutor(max_workers=max(1, min(jobs, len(todo))), mp_context=context,
-                            initializer=_init_worker) as pool,
+                            initializer=_init_worker, initargs=(stop,)) as pool,
         tqdm(total=total, unit="ep", desc=desc, disable=not progress, smoothing=0.05) as bar,
     ):
-        futures = {pool.submit(run_one, specs[k]): k for k in todo}
+        futures = {pool.submit(run_one, specs[k], resume): k for k in todo}
         pending = set(futures)
         while pending:
             done, pending = wait(pending, timeout=1.0, return_when=FIRST_EXCEPTION)
+            if parent_stop.requested and not stop.is_set():
+                stop.set()
+                for future in pending:
+                    future.cancel()
+                bar.write("stopping: every run ends its current episode and saves its checkpoint "
+                          "(Ctrl-C again to stop at once)")
             for future in done:
+                if future.cancelled():
+                    continue
                 if future.exception() is not None:
+                    stop.set()
                     pool.shutdown(wait=False, cancel_futures=True)
                     raise future.exception()
                 results[futures[future]] = future.result()
             logged = sum(
                 s.episodes if results[k] is not None else _logged_episodes(s) for k, s in enumerate(specs)
             )
-            bar.update(logged - bar.n)
+            bar.update(max(0, logged - bar.n))
+    if stop.is_set() or None in results:
+        finished = sum(r is not None for r in results)
+        print(f"stopped: {finished} of {len(specs)} runs finished, the others saved a checkpoint that matches "
+              "their log; run the same command with --resume to continue", file=sys.stderr)
+        raise Stopped
     return results

@@ -24,8 +24,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import pickle
+import struct
+import zipfile
+import zlib
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
@@ -222,7 +226,7 @@ class IndependentLearner:
 
     # ---------------------------------------------------------------- learning
     def learn(self, episodes: int, log: str | Path | None = None, progress: bool = True,
-              tensorboard: str | Path | None = None):
+              tensorboard: str | Path | None = None, callback: Callable[[IndependentLearner], bool] | None = None):
         """Train for ``episodes`` more episodes; returns ``self``, so it can be called again to continue.
 
         ``log``: path of an ``episodes.csv`` (one row per episode and agent,
@@ -230,6 +234,9 @@ class IndependentLearner:
         trained before. ``progress``: a tqdm bar with the mean return over the
         last 100 episodes and the mean epsilon. ``tensorboard``: a directory
         for TensorBoard scalars (needs the ``tensorboard`` package).
+        ``callback(learner) -> bool``: called after each episode, once its rows
+        are logged; a checkpoint saved there continues exactly; True stops
+        training there.
         """
         check_int("episodes", episodes, minimum=0)
         writer = _tensorboard_writer(tensorboard)
@@ -246,7 +253,8 @@ class IndependentLearner:
             with self._training():
                 for _ in range(episodes):
                     stats = self._episode(self.seed if self._env_state is None else None)
-                    self._env_state = {}
+                    rng = _env_generator(env)  # a seeded reset may have replaced the generator
+                    self._env_state = {} if rng is None else rng.bit_generator.state
                     rows = stats.rows(self.episodes_done)
                     self.episodes_done += 1
                     recent.extend(r["return"] for r in rows)
@@ -260,9 +268,8 @@ class IndependentLearner:
                     if self.episodes_done % 10 == 0 or bar.n == episodes:
                         bar.set_postfix(mean_return=f"{np.mean(recent):.2f}",
                                         epsilon=f"{self.epsilon.mean():.3f}", refresh=False)
-            rng = _env_generator(env)
-            if rng is not None and self._env_state is not None:
-                self._env_state = rng.bit_generator.state
+                    if callback is not None and callback(self):
+                        break
         finally:
             bar.close()
             if csv_log is not None:
@@ -351,7 +358,7 @@ class IndependentLearner:
     def _from_common_state(cls, state: dict, env, path: Path):
         """Rebuild a learner (models not yet loaded) from :meth:`_common_state`, checking it fits ``env``."""
         if state.get("format") != CHECKPOINT_FORMAT or state.get("algorithm") != cls.algorithm:
-            raise ValueError(
+            raise CheckpointError(
                 f"{path} is not a {cls.algorithm} checkpoint of warehouse-rl (found format="
                 f"{state.get('format')!r}, algorithm={state.get('algorithm')!r}); use the learner "
                 "class that wrote it (trainers.registry.ALGORITHMS)"
@@ -359,7 +366,7 @@ class IndependentLearner:
         config = cls.Config(**json.loads(state["config"]))
         learner = cls(env, config, seed=int(state["seed"]))
         if list(state["agents"]) != learner.agents:
-            raise ValueError(
+            raise CheckpointError(
                 f"{path} was trained on agents {list(state['agents'])}, but the env has "
                 f"{learner.agents}; load it with the env it was trained on"
             )
@@ -370,6 +377,15 @@ class IndependentLearner:
             rng.bit_generator.state = rng_state
         learner._env_state = json.loads(state["env_rng"])
         return learner
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be loaded: the message names the file and what is wrong."""
+
+
+UNREADABLE = (OSError, ValueError, KeyError, TypeError, IndexError, EOFError, RuntimeError,
+              zipfile.BadZipFile, zlib.error, struct.error, pickle.UnpicklingError)
+"""What reading a damaged or foreign checkpoint can raise (numpy, zipfile, zlib, json, torch)."""
 
 
 def check_checkpoint_path(path: str | Path) -> Path:

@@ -42,7 +42,15 @@ import numpy as np
 
 import warehouse_env
 from trainers.common import EpisodeLog, play_episode
-from trainers.independent import IndependentLearner, check_checkpoint_path, check_int, check_number
+from trainers.files import atomic_file
+from trainers.independent import (
+    UNREADABLE,
+    CheckpointError,
+    IndependentLearner,
+    check_checkpoint_path,
+    check_int,
+    check_number,
+)
 from warehouse_env.config import WarehouseConfig
 
 Distances = Literal["none", "shelves", "shelves+robots"]
@@ -181,8 +189,10 @@ class _Anneal:
 class _TrainingMonitor:
     """Called by SB3 after every VecEnv step: logs finished episodes, updates the bar, stops at the budget."""
 
-    def __init__(self, learner: SharedPolicyLearner, log: EpisodeLog | None, bar, episodes: int | None):
-        self.learner, self.log, self.bar, self.episodes = learner, log, bar, episodes
+    def __init__(self, learner: SharedPolicyLearner, log: EpisodeLog | None, bar, episodes: int | None,
+                 callback=None):
+        self.learner, self.log, self.bar, self.episodes, self.callback = learner, log, bar, episodes, callback
+        self.stopped = False
         self.count = 0
         self.recent: list[float] = []
 
@@ -196,15 +206,18 @@ class _TrainingMonitor:
             if self.log is not None:
                 self.log.write(rows)
             learner.episodes_done += 1
+            self.count += 1
             self.recent = (self.recent + [r["return"] for r in rows])[-100 * venv.n_robots:]
-        self.count += len(finished)
+            if self.callback is not None and self.callback(learner):
+                self.stopped = True
+                break
         if self.episodes is not None:
             learner.schedule.remaining = max(0.0, 1.0 - self.count / self.episodes)
         if self.bar is not None:
             self.bar.update(venv.num_envs if self.episodes is None else len(finished))
             if finished and self.recent:
                 self.bar.set_postfix(mean_return=f"{np.mean(self.recent):.2f}", refresh=False)
-        return self.episodes is None or self.count < self.episodes
+        return not self.stopped and (self.episodes is None or self.count < self.episodes)
 
 
 class SharedPolicyLearner:
@@ -280,6 +293,7 @@ class SharedPolicyLearner:
         tensorboard: str | Path | None = None,
         *,
         timesteps: int | None = None,
+        callback=None,
     ):
         """Train for ``episodes`` more env-copy episodes, or ``timesteps`` more slot steps; returns ``self``.
 
@@ -287,6 +301,8 @@ class SharedPolicyLearner:
         ``episodes.csv``, appended to when this learner has trained before).
         ``progress``: a tqdm bar. ``tensorboard``: a directory for SB3's
         TensorBoard scalars (needs the ``tensorboard`` package).
+        ``callback(learner) -> bool``: called after each finished episode, once
+        its rows are logged; True stops training there.
         """
         if (episodes is None) == (timesteps is None):
             raise ValueError("give exactly one budget: episodes=N or timesteps=N")
@@ -308,7 +324,7 @@ class SharedPolicyLearner:
                    disable=not progress)
         csv_log = EpisodeLog(log, append=self.episodes_done > 0) if log is not None else None
         try:
-            monitor = _TrainingMonitor(self, csv_log, bar, episodes)
+            monitor = _TrainingMonitor(self, csv_log, bar, episodes, callback)
             total = int(timesteps) if episodes is None else np.iinfo(np.int64).max // 4
             self.model.learn(total, callback=monitor, reset_num_timesteps=False, tb_log_name=self.algorithm)
         finally:
@@ -367,9 +383,7 @@ class SharedPolicyLearner:
         return evaluate_policy(self, self._eval_env, episodes, seed)
 
     def save(self, path: str | Path) -> None:
-        """Write the policy, optimiser state, config and warehouse config to one zip file."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        """Write the policy, optimiser state, config and warehouse config to one zip file (atomically)."""
         buffer = io.BytesIO()
         self.model.save(buffer, exclude=["replay_buffer", "lr_schedule", "learning_rate"])
         meta = {
@@ -381,7 +395,7 @@ class SharedPolicyLearner:
             "config": dataclasses.asdict(self.config),
             "warehouse": _jsonable(dataclasses.asdict(self.env_config)),
         }
-        with zipfile.ZipFile(path, "w") as archive:
+        with atomic_file(path) as f, zipfile.ZipFile(f, "w") as archive:
             archive.writestr("meta.json", json.dumps(meta, indent=1))
             archive.writestr("sb3_model.zip", buffer.getvalue())
 
@@ -393,27 +407,32 @@ class SharedPolicyLearner:
             with zipfile.ZipFile(path) as archive:
                 meta = json.loads(archive.read("meta.json"))
                 model_bytes = archive.read("sb3_model.zip")
-        except (zipfile.BadZipFile, KeyError) as err:
-            raise ValueError(f"{path} is not a shared-policy checkpoint (written by {cls.__name__}.save)") from err
-        if meta.get("format") != CHECKPOINT_FORMAT or meta.get("algorithm") != cls.algorithm:
-            raise ValueError(
-                f"{path} is not a {cls.algorithm} checkpoint (found format={meta.get('format')!r}, "
-                f"algorithm={meta.get('algorithm')!r}); use the learner class that wrote it"
-            )
-        saved = WarehouseConfig(**meta["warehouse"])
-        if env is not None:
-            target = _channels_config(env)
-            if (target.rows, target.cols) != (saved.rows, saved.cols):
-                raise ValueError(
-                    f"{path} was trained on a {saved.rows}x{saved.cols} grid but the env is "
-                    f"{target.rows}x{target.cols}: load it with an env of the same size"
+            if meta.get("format") != CHECKPOINT_FORMAT or meta.get("algorithm") != cls.algorithm:
+                raise CheckpointError(
+                    f"{path} is not a {cls.algorithm} checkpoint (found format={meta.get('format')!r}, "
+                    f"algorithm={meta.get('algorithm')!r}); use the learner class that wrote it"
                 )
-            saved = target
-        config = {"shaping": 0.0, **meta["config"]}  # checkpoints from before shaping trained without it
-        learner = cls(saved, cls.Config(**config), seed=int(meta["seed"]))
-        learner.model.set_parameters(_sb3_params(model_bytes), exact_match=True, device="cpu")
-        learner.episodes_done = int(meta["episodes_done"])
-        learner.model.num_timesteps = int(meta["timesteps_done"])
+            saved = WarehouseConfig(**meta["warehouse"])
+            if env is not None:
+                target = _channels_config(env)
+                if (target.rows, target.cols) != (saved.rows, saved.cols):
+                    raise CheckpointError(
+                        f"{path} was trained on a {saved.rows}x{saved.cols} grid but the env is "
+                        f"{target.rows}x{target.cols}: load it with an env of the same size"
+                    )
+                saved = target
+            config = {"shaping": 0.0, **meta["config"]}  # checkpoints from before shaping trained without it
+            learner = cls(saved, cls.Config(**config), seed=int(meta["seed"]))
+            learner.model.set_parameters(_sb3_params(model_bytes), exact_match=True, device="cpu")
+            learner.episodes_done = int(meta["episodes_done"])
+            learner.model.num_timesteps = int(meta["timesteps_done"])
+        except CheckpointError:
+            raise
+        except (*UNREADABLE, AttributeError) as err:
+            raise CheckpointError(
+                f"{path} is not a readable shared-policy checkpoint: it is damaged or truncated, or was not "
+                f"written by {cls.__name__}.save ({type(err).__name__}); train again, or give another checkpoint"
+            ) from None
         return learner
 
 

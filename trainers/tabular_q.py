@@ -14,16 +14,17 @@ epsilon-greedy; greedy ties go to the lowest action index.
 
 from __future__ import annotations
 
-import io
 import json
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
+from trainers.files import atomic_file
 from trainers.independent import (
+    UNREADABLE,
+    CheckpointError,
     IndependentLearner,
     LearnerConfig,
     check_checkpoint_path,
@@ -121,16 +122,14 @@ class QLearner(IndependentLearner):
 
     # ------------------------------------------------------------- checkpoint
     def save(self, path: str | Path) -> None:
-        """Write a ``.npz`` checkpoint: tables, epsilons, counters, generator states, config."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
+        """Write a ``.npz`` checkpoint (atomically): tables, epsilons, counters, generator states, config."""
         arrays = {"meta": np.array(json.dumps(self._common_state()))}
         for i, table in enumerate(self.tables):
             keys = list(table)
             width = len(keys[0]) if keys else 0
             arrays[f"keys_{i}"] = np.frombuffer(b"".join(keys), dtype=np.uint8).reshape(len(keys), width)
             arrays[f"values_{i}"] = np.array(list(table.values())).reshape(len(keys), self.n_actions[i])
-        with path.open("wb") as f:
+        with atomic_file(path) as f:
             np.savez_compressed(f, **arrays)
 
     @classmethod
@@ -141,13 +140,15 @@ class QLearner(IndependentLearner):
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
             state = json.loads(str(arrays["meta"]))
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError, io.UnsupportedOperation) as err:
-            raise ValueError(
-                f"{path} is not a readable Q-learning checkpoint (truncated, or not written by "
-                f"QLearner.save): {err}"
-            ) from err
-        learner = cls._from_common_state(state, env, path)
-        for i in range(len(learner.agents)):
-            keys, values = arrays[f"keys_{i}"], arrays[f"values_{i}"]
-            learner.tables[i] = {k.tobytes(): v.copy() for k, v in zip(keys, values)}
+            learner = cls._from_common_state(state, env, path)
+            for i in range(len(learner.agents)):
+                keys, values = arrays[f"keys_{i}"], arrays[f"values_{i}"]
+                learner.tables[i] = {k.tobytes(): v.copy() for k, v in zip(keys, values)}
+        except CheckpointError:
+            raise
+        except (*UNREADABLE, AttributeError) as err:
+            raise CheckpointError(
+                f"{path} is not a readable Q-learning checkpoint: it is damaged or truncated, or was not "
+                f"written by QLearner.save ({type(err).__name__}); train again, or give another checkpoint"
+            ) from None
         return learner

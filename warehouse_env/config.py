@@ -26,6 +26,13 @@ OBSERVATION_MODES = ("paper", "channels", "local")
 FINISHED_MODES = ("park", "remove")
 RENDER_MODES = ("human", "ansi", "rgb_array")
 
+MAX_CELLS = 1_000_000
+"""The most cells (``rows * cols``) a grid may have, 1000 x 1000 for example.
+
+Every robot's observation, the state and the planner's tables hold one entry
+per cell, so far bigger grids exhaust memory; a bigger ``rows * cols`` is
+refused before anything is allocated."""
+
 _PAPER = parse_ascii(PAPER_MAP)
 
 
@@ -38,9 +45,9 @@ class WarehouseConfig:
     """
 
     rows: int = _PAPER.rows
-    """Number of grid rows (row 0 at the top)."""
+    """Number of grid rows (row 0 at the top); ``rows * cols`` is at most :data:`MAX_CELLS`."""
     cols: int = _PAPER.cols
-    """Number of grid columns (col 0 at the left)."""
+    """Number of grid columns (col 0 at the left); ``rows * cols`` is at most :data:`MAX_CELLS`."""
     obstacles: tuple[Cell, ...] = _PAPER.obstacles
     """Cells ``(row, col)`` holding a shelf; robots cannot enter them."""
     spawns: tuple[Cell, ...] = _PAPER.spawns
@@ -96,6 +103,7 @@ class WarehouseConfig:
         for name in ("rows", "cols", "max_cycles", "view_radius"):
             _check_int(name, getattr(self, name), minimum=1)
             object.__setattr__(self, name, int(getattr(self, name)))
+        _check_size(self.rows, self.cols)
         for name in ("reward_move", "reward_blocked", "reward_delivered", "reward_closer"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -167,13 +175,15 @@ class WarehouseConfig:
         """A random solvable map (every robot can reach its delivery point around the obstacles).
 
         Each cell holds an obstacle with probability ``density`` (in [0, 0.9]);
-        ``seed`` fixes the draw (see :func:`warehouse_env.layouts.random_map`).
+        ``seed`` fixes the draw (see :func:`warehouse_env.layouts.random_map`);
+        ``rows * cols`` is at most :data:`MAX_CELLS`.
         """
         for name in ("obstacles", "spawns", "goals"):
             if name in fields:
                 raise TypeError(f"random draws {name}; do not pass {name}=")
         _check_int("rows", rows, minimum=1)
         _check_int("cols", cols, minimum=1)
+        _check_size(rows, cols)
         _check_int("n_robots", n_robots, minimum=1)
         density = _check_density("density", density)
         parsed = random_map(rows, cols, n_robots, density, np.random.default_rng(seed))
@@ -283,6 +293,15 @@ def _check_int(name: str, value, *, minimum: int) -> None:
         raise TypeError(f"{name} must be an int, got {value!r}")
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
+
+
+def _check_size(rows: int, cols: int) -> None:
+    if rows * cols > MAX_CELLS:
+        raise ValueError(
+            f"a grid of rows={rows} x cols={cols} has {rows * cols:,} cells, more than the {MAX_CELLS:,} "
+            "of warehouse_env.config.MAX_CELLS (1000 x 1000 for example): use fewer rows or cols, "
+            f"so that rows * cols <= {MAX_CELLS:,}"
+        )
 
 
 def _check_density(name: str, value, *, or_none: bool = False) -> float:

@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils.env import AECIterable
 
 from warehouse_env import render as rendering
 from warehouse_env.config import WarehouseConfig
@@ -29,6 +30,18 @@ def make_config(config: WarehouseConfig | None, render_mode: str | None, fields:
     if render_mode is not None:
         fields = {**fields, "render_mode": render_mode}
     return dataclasses.replace(config, **fields) if fields else config
+
+
+_EPISODE_OVER = "the episode is over (env.agents is empty): call reset()"
+
+
+class _AgentIterable(AECIterable):
+    """``agent_iter()``: refuses to be iterated before ``reset()`` instead of yielding nothing."""
+
+    def __iter__(self):
+        if not self.env._started:
+            raise RuntimeError("call reset() before agent_iter()")
+        return super().__iter__()
 
 
 def _static_action_masks(world: Warehouse) -> list[np.ndarray]:
@@ -319,6 +332,29 @@ class WarehouseEnv(_WarehouseBase, AECEnv):
         self.agents = []
         self._ending: list[str] = []
 
+    def agent_iter(self, max_iter: int = 2**63) -> AECIterable:
+        """Yield ``agent_selection`` until ``agents`` is empty (or ``max_iter`` times); step it each time."""
+        return _AgentIterable(self, max_iter)
+
+    def last(self, observe: bool = True):
+        """``(observation, cumulative reward, terminated, truncated, info)`` of ``agent_selection``."""
+        try:
+            agent = self.agent_selection
+        except AttributeError:
+            raise RuntimeError("call reset() before last()") from None
+        try:
+            return (
+                self.observe(agent) if observe else None,
+                self._cumulative_rewards[agent],
+                self.terminations[agent],
+                self.truncations[agent],
+                self.infos[agent],
+            )
+        except KeyError:
+            if not self.agents:
+                raise RuntimeError(_EPISODE_OVER) from None
+            raise
+
     def reset(self, seed: int | None = None, options: dict | None = None) -> None:
         """Start an episode: every robot on its spawn (a new map with ``random_maps``); ``options`` is unused."""
         self._reset_world(seed)
@@ -343,11 +379,7 @@ class WarehouseEnv(_WarehouseBase, AECEnv):
             self._finished_step(action)
             return
         if not self.agents:
-            raise RuntimeError(
-                "the episode is over (env.agents is empty): call reset()"
-                if self._started
-                else "call reset() before step()"
-            )
+            raise RuntimeError(_EPISODE_OVER if self._started else "call reset() before step()")
         agent = self.agent_selection
         if action.__class__ is not int or not 0 <= action < N_ACTIONS:
             action = _check_action(agent, action, self.world.done[self._index[agent]])
@@ -434,12 +466,13 @@ class WarehouseParallelEnv(_WarehouseBase, ParallelEnv):
         return {a: self.observe(a) for a in self.agents}, dict(self._infos)
 
     def step(self, actions: dict):
-        """One cycle: every live robot's action in turn order; return the five dicts of PettingZoo."""
-        if not self._started:
-            raise RuntimeError("call reset() before step()")
+        """One cycle: every live robot's action in turn order; return the five dicts of PettingZoo.
+
+        Once ``agents`` is empty the episode is over: call ``reset()`` before stepping again.
+        """
         agents = self.agents
         if not agents:
-            return {}, {}, {}, {}, {}
+            raise RuntimeError(_EPISODE_OVER if self._started else "call reset() before step()")
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict {{agent: int}}, got {type(actions).__name__}")
         unknown = actions.keys() - self._index.keys()

@@ -75,7 +75,17 @@ def load_config(args: argparse.Namespace) -> tuple[WarehouseConfig, str]:
         return paper_case(args.case, **fields), f"paper case {args.case}"
     if args.goals is not None:
         fields["goals"] = parse_goals(args.goals)
-    return WarehouseConfig.from_ascii(args.map.read_text(), **fields), str(args.map)
+    if not args.map.is_file():
+        what = "a folder" if args.map.is_dir() else "missing"
+        raise ValueError(f"--map {args.map} is {what}: give the path of an ASCII map file")
+    try:
+        text = args.map.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"--map {args.map} is not a text file: give an ASCII map ('.', '#', letters)") from None
+    try:
+        return WarehouseConfig.from_ascii(text, **fields), str(args.map)
+    except ValueError as err:
+        raise ValueError(f"--map {args.map}: {err}") from None
 
 
 def describe(plan: Plan) -> str:

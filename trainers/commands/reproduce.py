@@ -26,7 +26,8 @@ from trainers.analysis import (
     table_iv_markdown,
 )
 from trainers.common import read_log
-from trainers.experiments import RunSpec, check_jobs, finished_result, run_all
+from trainers.experiments import RunSpec, check_jobs, claim_folders, finished_result, run_all
+from trainers.files import write_text
 from trainers.presets import learner_config, observation_defaults, preset_observation
 from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig, paper_case
 
@@ -35,6 +36,9 @@ DEFAULT_SEEDS = 2
 measured CPU times are in docs/results.md)."""
 
 TRAINER_CHOICES = ("table3", "q", "dqn", "both")
+
+OUTPUTS = ("table4.md", "summary.json", "figure_case*.png")
+"""What ``reproduce`` writes into ``--out`` beside the run folders."""
 
 
 def parse_int_list(text: str, name: str) -> list[int]:
@@ -152,8 +156,8 @@ def write_outputs(out: Path, summaries: list[dict], header: dict) -> None:
         + table_iv_markdown(summaries)
         + greedy_section
     )
-    (out / "table4.md").write_text(text)
-    (out / "summary.json").write_text(json.dumps({**header, "cases": summaries}, indent=1))
+    write_text(out / "table4.md", text)
+    write_text(out / "summary.json", json.dumps({**header, "cases": summaries}, indent=1))
 
 
 def reproduce(args: argparse.Namespace) -> int:
@@ -195,6 +199,7 @@ def reproduce(args: argparse.Namespace) -> int:
         summaries = [case_summary(*key, *map(list, zip(*found[key]))) for key in plan]
     else:
         flat = [spec for key in plan for spec in specs[key]]
+        claim_folders(flat, root=out, outputs=OUTPUTS, force=args.force, resume=args.resume)
         results = iter(run_all(flat, jobs=args.jobs, progress=not args.quiet,
                                desc=f"reproduce ({args.preset})", resume=args.resume))
         summaries = [
@@ -236,7 +241,10 @@ def add_run_options(parser: argparse.ArgumentParser, *, seeds: int, out: str) ->
     parser.add_argument("--out", default=out, help="output folder (default: %(default)s)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     parser.add_argument("--resume", action="store_true",
-                        help="keep the runs of an earlier, interrupted call with the same --out and settings")
+                        help="continue an earlier call with the same --out and settings: finished runs are kept, "
+                             "unfinished ones go on from their last checkpoint")
+    parser.add_argument("--force", action="store_true",
+                        help="replace the runs, tables and figures an earlier call left in --out")
 
 
 def check_run_options(args: argparse.Namespace) -> None:

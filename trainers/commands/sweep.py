@@ -24,7 +24,8 @@ import numpy as np
 
 from trainers.analysis import optimum_returns, pyplot, reached_optimum, spread
 from trainers.commands.reproduce import add_run_options, check_run_options
-from trainers.experiments import RunSpec, run_all
+from trainers.experiments import RunSpec, claim_folders, run_all
+from trainers.files import atomic_file, save_figure, write_text
 from trainers.presets import learner_config, preset_observation
 from warehouse_env.config import paper_case
 
@@ -146,7 +147,7 @@ def plot_sweep(rows: list[dict], path: Path, *, title: str, optimum: float) -> P
     ax.set_title(title, fontsize=8)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -178,7 +179,10 @@ def sweep(args: argparse.Namespace) -> int:
         ]
         for i, config in enumerate(configs)
     ]
-    results = run_all([s for runs in specs for s in runs], jobs=args.jobs, progress=not args.quiet,
+    flat = [s for runs in specs for s in runs]
+    claim_folders(flat, root=out, outputs=("sweep.csv", "sweep.md", "sweep.json", "sweep.png"), force=args.force,
+                  resume=args.resume)
+    results = run_all(flat, jobs=args.jobs, progress=not args.quiet,
                       desc=f"sweep ({len(points)} points)", resume=args.resume)
     optimum, source = optimum_returns(env_config)
     names = list(grid)
@@ -191,7 +195,7 @@ def sweep(args: argparse.Namespace) -> int:
     title = (f"{args.algo} on case {args.case}, preset {args.preset}, observation {args.observation}, "
              f"{args.episodes} episodes, {args.seeds} seeds, last {args.window}")
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "sweep.csv").open("w", newline="") as f:
+    with atomic_file(out / "sweep.csv", "w") as f:
         writer = csv.writer(f)
         writer.writerow(["point", *names, "reward_mean", "reward_sd", "worst_agent_reward_mean",
                          "collisions_mean", "greedy_optimal", "seeds", "cpu_seconds"])
@@ -203,8 +207,8 @@ def sweep(args: argparse.Namespace) -> int:
     text = (f"# Sweep: {title}\n\nOptimum per agent {best:g} ({source}). Reward: mean over agents of each "
             f"run's mean over its last {args.window} episodes; mean ± sd over seeds.\n\n"
             + sweep_markdown(rows, names, best))
-    (out / "sweep.md").write_text(text)
-    (out / "sweep.json").write_text(json.dumps({"title": title, "optimum": optimum, "points": rows}, indent=1))
+    write_text(out / "sweep.md", text)
+    write_text(out / "sweep.json", json.dumps({"title": title, "optimum": optimum, "points": rows}, indent=1))
     plot_sweep(rows, out / "sweep.png", title=title, optimum=best)
     print(text)
     print(f"wrote {out / 'sweep.md'}, {out / 'sweep.csv'} and {out / 'sweep.png'}")

@@ -1,11 +1,12 @@
-"""``warehouse-rl train`` and ``warehouse-rl evaluate``: one learner on one of the report's cases.
+"""``warehouse-rl train``: one learner on one of the report's cases.
 
-``train`` writes into ``--out``: ``episodes.csv`` (one row per episode and
-agent: episode, agent, return, moves, collisions, delivered, truncated),
-``checkpoint.pt`` or ``checkpoint.npz`` (everything needed to continue
-training: ``--resume``) and ``config.json`` (every option used, and the
-learner's full config). ``evaluate`` loads such a run and plays greedy
-episodes without learning, writing the same columns.
+Writes into ``--out``: ``config.json`` (every option used, and the learner's
+full config; first), ``episodes.csv`` (one row per episode and agent:
+episode, agent, return, moves, collisions, delivered, truncated; appended to
+after every episode) and ``checkpoint.pt`` or ``checkpoint.npz`` (everything
+needed to continue training; every ``--checkpoint-every`` episodes, on Ctrl-C
+and at the end). A folder that already holds a run is refused unless
+``--resume`` (continue it) or ``--force`` (replace it) is given.
 
 Every field of the learner's config is an option (``--alpha``, ``--gamma``,
 ...); left out, it takes the value of ``--preset``: ``paper`` is the report's
@@ -20,8 +21,13 @@ import json
 import typing
 from pathlib import Path
 
+from trainers.commands.helpers import make_env, optimum, summary
+from trainers.runs import DEFAULT_CHECKPOINT_EVERY
+
 CONFIG_FILE = "config.json"
 LOG_FILE = "episodes.csv"
+RUN_DEFAULTS = {"algo": "dqn", "case": 5, "seed": 0, "preset": "paper", "reward_closer": 0.0, "max_cycles": 500}
+"""The defaults of the options that ``--resume`` takes from the run instead."""
 
 
 def _option_fields() -> dict[str, dict]:
@@ -89,132 +95,114 @@ def _learner_options(algorithm: str, preset: str, overrides: dict) -> dict:
     return {**presets.preset_options(preset, algorithm), **overrides}
 
 
-def _make_env(case: int, reward_closer: float, max_cycles: int, observation: str):
-    from warehouse_env import env, paper_case
-
-    return env(paper_case(case, reward_closer=reward_closer, max_cycles=max_cycles, observation=observation))
-
-
-def _optimum(env) -> dict[str, float]:
-    """Each robot's return in the exact optimal plan of the env's warehouse."""
-    from warehouse_env.planning import optimal_plan
-
-    return optimal_plan(env.unwrapped.config).returns
+def _resolve(args: argparse.Namespace) -> None:
+    """Fill in the defaults of the options that ``--resume`` takes from the run instead."""
+    for name, default in RUN_DEFAULTS.items():
+        if getattr(args, name) is None:
+            setattr(args, name, default)
 
 
-def _summary(rows: list[dict], window: int, optimum: dict[str, float]) -> str:
-    """Per agent: mean return (and its share of the agent's optimum), moves, collisions, delivered.
-
-    The means are over the last ``window`` episodes; ``optimum`` is each
-    agent's return in the exact planner's optimal joint plan.
-    """
-    import numpy as np
-
-    agents = list(dict.fromkeys(r["agent"] for r in rows))
-    last = max(r["episode"] for r in rows) if rows else -1
-    lines = [f"means over the last {window} episodes (return, of optimum, moves, collisions, delivered):"]
-    for agent in agents:
-        mine = [r for r in rows if r["agent"] == agent and r["episode"] > last - window]
-        ret, moves, collisions, delivered = (
-            float(np.mean([float(r[m]) for r in mine])) for m in ("return", "moves", "collisions", "delivered"))
-        best = optimum[agent]
-        share = f"{ret / best:.0%} of {best:.2f}" if ret >= 0 < best else f"< 0 (optimum {best:.2f})"
-        lines.append(f"  {agent}: {ret:.2f}, {share}, {moves:.2f}, {collisions:.2f}, {delivered:.2f}")
-    if last + 1 > window:
-        per_episode = np.zeros(last + 1)
-        for r in rows:
-            per_episode[r["episode"]] += float(r["return"]) / len(agents)
-        blocks = [per_episode[k:k + window].mean() for k in range(0, last + 1, window)]
-        lines.append(f"mean return per agent, by blocks of {window} episodes: "
-                     + ", ".join(f"{b:.2f}" for b in blocks))
-    return "\n".join(lines)
+def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) -> None:
+    """``--resume`` keeps the run's settings: an error for any given option that differs from them."""
+    given = {name: getattr(args, name) for name in (*RUN_DEFAULTS, "observation") if getattr(args, name) is not None}
+    given.update({f"config.{k}": v for k, v in _overrides(args).items()})
+    for name, value in given.items():
+        kept = saved["config"].get(name[7:]) if name.startswith("config.") else saved.get(name)
+        if isinstance(kept, list):
+            kept = tuple(kept)
+        if value != kept:
+            option = "--" + name.removeprefix("config.").replace("_", "-")
+            raise ValueError(f"--resume keeps the settings of the run ({config_path} has {option} {kept}); "
+                             f"leave out {option} {value}, or train a new run into another --out")
 
 
 def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
     from trainers.common import read_log
+    from trainers.files import write_text
     from trainers.independent import check_int, tensorboard_writer_class
     from trainers.registry import learner_class
+    from trainers.runs import (
+        StopRequest,
+        check_folder,
+        read_run_config,
+        refuse_existing,
+        remove,
+        resume_learner,
+        train_to,
+    )
 
-    cls = learner_class(args.algo)
-    if args.episodes is None:
-        args.episodes = getattr(cls, "default_episodes", 1000)
-    check_int("--episodes", args.episodes, minimum=0)
-    check_int("--seed", args.seed, minimum=0)
+    if args.episodes is not None:
+        check_int("--episodes", args.episodes, minimum=0)
+    check_int("--checkpoint-every", args.checkpoint_every, minimum=0)
+    check_int("--window", args.window, minimum=1)
     if args.tensorboard is not None:
         try:
             tensorboard_writer_class()
         except ImportError as err:
             raise ValueError(f"--tensorboard: {err}") from None
-    out = Path(args.out)
-    config_path = out / CONFIG_FILE
-    checkpoint = out / f"checkpoint{cls.checkpoint_suffix}"
+    out = check_folder(args.out)
+    config_path, log = out / CONFIG_FILE, out / LOG_FILE
     if args.resume:
-        if not config_path.is_file():
-            raise FileNotFoundError(f"--resume: {out} holds no run ({CONFIG_FILE} missing); train into it first")
-        saved = json.loads(config_path.read_text())
-        if saved["algo"] != args.algo:
-            raise ValueError(f"--resume: {out} holds a {saved['algo']} run, not {args.algo}; pass --algo {saved['algo']}")
-        env = _make_env(saved["case"], saved["reward_closer"], saved["max_cycles"], saved["observation"])
-        learner = cls.load(checkpoint, env)
-        record = {**saved, "episodes": saved["episodes"] + args.episodes}
+        if args.force:
+            raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
+        record = read_run_config(config_path)
+        _refuse_changes(args, record, config_path)
+        cls = learner_class(record["algo"])
+        env = make_env(record["case"], record["reward_closer"], record["max_cycles"], record["observation"])
+        checkpoint = out / record["checkpoint"]
+        learner = resume_learner(cls, checkpoint, log, env)
+        if learner is None:  # stopped before its first checkpoint: start it again from its settings
+            options = {k: tuple(v) if isinstance(v, list) else v for k, v in record["config"].items()}
+            learner = cls(env, cls.Config(**options), seed=record["seed"])
+        target = record["episodes"] if args.episodes is None else learner.episodes_done + args.episodes
+        if learner.episodes_done >= target:
+            print(f"{out} already holds all {target} episodes of its run: pass --episodes N to train N more")
+            return 0
     else:
-        if config_path.exists() and not args.force:
-            raise ValueError(f"{out} already holds a run: pass --resume to continue it, --force to overwrite it, "
-                             "or another --out")
+        _resolve(args)
+        cls = learner_class(args.algo)
+        check_int("--seed", args.seed, minimum=0)
+        existing = refuse_existing(out, [LOG_FILE, CONFIG_FILE, "checkpoint.*"], force=args.force, resume=False)
         from trainers.presets import preset_observation
 
         options = _learner_options(args.algo, args.preset, _overrides(args))
         args.observation = preset_observation(args.preset, args.algo, args.observation)
-        env = _make_env(args.case, args.reward_closer, args.max_cycles, args.observation)
+        env = make_env(args.case, args.reward_closer, args.max_cycles, args.observation)
         learner = cls.from_options(env, options, seed=args.seed)
+        target = getattr(cls, "default_episodes", 1000) if args.episodes is None else args.episodes
+        checkpoint = out / f"checkpoint{cls.checkpoint_suffix}"
         record = {
-            "algo": args.algo, "case": args.case, "episodes": args.episodes, "seed": args.seed,
+            "algo": args.algo, "case": args.case, "episodes": target, "seed": args.seed,
             "preset": args.preset, "reward_closer": args.reward_closer, "max_cycles": args.max_cycles,
             "observation": args.observation,
             "options": _overrides(args), "config": dataclasses.asdict(learner.config),
             "checkpoint": checkpoint.name,
         }
-    out.mkdir(parents=True, exist_ok=True)
-    log = out / LOG_FILE
-    if not args.resume and log.exists():
-        log.unlink()
-    learner.learn(args.episodes, log=log, progress=not args.quiet, tensorboard=args.tensorboard)
-    learner.save(checkpoint)
-    config_path.write_text(json.dumps(record, indent=2) + "\n")
+        remove(existing)
+    record = {**record, "episodes": target, "episodes_done": learner.episodes_done}
+
+    def write_record() -> None:
+        record["episodes_done"] = learner.episodes_done
+        write_text(config_path, json.dumps(record, indent=2) + "\n")
+
+    write_record()
+    with StopRequest() as stop:
+        finished = train_to(learner, target, checkpoint=checkpoint, log=log, checkpoint_every=args.checkpoint_every,
+                            should_stop=lambda: stop.requested, progress=not args.quiet,
+                            tensorboard=args.tensorboard, on_checkpoint=write_record)
+    if not finished:
+        print(f"stopped after episode {learner.episodes_done} of {target}: {log}, {checkpoint} and {config_path} "
+              f"agree; continue with: warehouse-rl train --resume --out {out}")
+        return 130
     print(f"wrote {log}, {checkpoint}, {config_path}")
-    if args.episodes:
-        print(_summary(read_log(log), args.window, _optimum(env)))
-    return 0
-
-
-def evaluate(args: argparse.Namespace) -> int:
-    """Greedy episodes of a trained run, without learning; write their rows to ``--out``."""
-    from trainers.common import EpisodeLog
-    from trainers.independent import check_int
-    from trainers.registry import learner_class
-
-    check_int("--episodes", args.episodes, minimum=1)
-    run = Path(args.run)
-    config_path = run / CONFIG_FILE
-    if not config_path.is_file():
-        raise FileNotFoundError(f"--run {run} holds no trained run ({CONFIG_FILE} missing); "
-                                "give the --out folder of warehouse-rl train")
-    saved = json.loads(config_path.read_text())
-    cls = learner_class(saved["algo"])
-    env = _make_env(saved["case"], saved["reward_closer"], saved["max_cycles"], saved["observation"])
-    learner = cls.load(run / saved["checkpoint"], env)
-    rows = learner.evaluate(args.episodes, seed=args.seed)
-    out = Path(args.out) if args.out is not None else run / "evaluation"
-    with EpisodeLog(out / LOG_FILE) as log:
-        log.write(rows)
-    print(f"wrote {out / LOG_FILE}")
-    print(_summary(rows, args.episodes, _optimum(env)))
+    if target:
+        print(summary(read_log(log), args.window, optimum(env)))
     return 0
 
 
 def register(subparsers) -> None:
-    """Add the ``train`` and ``evaluate`` sub-commands."""
+    """Add the ``train`` sub-command."""
     from trainers.presets import PRESETS, observation_defaults
     from trainers.registry import ALGORITHMS
     from warehouse_env.config import OBSERVATION_MODES
@@ -223,36 +211,43 @@ def register(subparsers) -> None:
         "train", help="train one learner on one of the report's cases",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--case", type=int, choices=(1, 2, 3, 4, 5), default=5,
+    parser.add_argument("--case", type=int, choices=(1, 2, 3, 4, 5), default=None,
                         help="the report's case (Table III): 1 one robot, 2-3 two robots, 4 four robots without "
-                             "obstacles, 5 four robots with obstacles (default: %(default)s)")
-    parser.add_argument("--algo", choices=tuple(ALGORITHMS), default="dqn",
-                        help="the learner (trainers.registry): q independent tabular Q-learning, dqn independent "
+                             f"obstacles, 5 four robots with obstacles (default: {RUN_DEFAULTS['case']})")
+    parser.add_argument("--algo", choices=tuple(ALGORITHMS), default=None,
+                        help=f"the learner (trainers.registry): q independent tabular Q-learning, dqn independent "
                              "DQN (docs/trainers.md); the -shared ones train one Stable-Baselines3 policy for all "
-                             "robots (docs/shared_policy.md) (default: %(default)s)")
+                             f"robots (docs/shared_policy.md) (default: {RUN_DEFAULTS['algo']})")
     parser.add_argument("--episodes", type=int, default=None,
                         help="training episodes (default: 1000; ppo-shared: SharedPPOLearner.default_episodes)")
-    parser.add_argument("--seed", type=int, default=0,
-                        help="seeds the learner and the env, and so every random draw (default: %(default)s)")
-    parser.add_argument("--preset", choices=tuple(PRESETS), default="paper",
-                        help="paper: the report's Table II; tuned: our measured settings (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="seeds the learner and the env, and so every random draw (default: "
+                             f"{RUN_DEFAULTS['seed']})")
+    parser.add_argument("--preset", choices=tuple(PRESETS), default=None,
+                        help="paper: the report's Table II; tuned: our measured settings (default: "
+                             f"{RUN_DEFAULTS['preset']})")
     parser.add_argument("--out", default="runs/train",
                         help="folder for episodes.csv, the checkpoint and config.json (default: %(default)s)")
-    parser.add_argument("--reward-closer", type=float, default=0.0,
+    parser.add_argument("--reward-closer", type=float, default=None,
                         help="shaped reward (the report's future work): each move adds reward_closer * (distance "
                              "before - distance after) to the delivery point; 0 is off, the report's rewards "
-                             "(default: %(default)s)")
-    parser.add_argument("--max-cycles", type=int, default=500,
-                        help="an episode is truncated after this many cycles (default: %(default)s)")
+                             f"(default: {RUN_DEFAULTS['reward_closer']})")
+    parser.add_argument("--max-cycles", type=int, default=None,
+                        help=f"an episode is truncated after this many cycles (default: {RUN_DEFAULTS['max_cycles']})")
     parser.add_argument("--observation", choices=OBSERVATION_MODES, default=None,
                         help="what each robot sees (warehouse_env's observation modes): paper, the report's 0/1/2/3 "
                              "grid; channels, one-hot planes (obstacles, self, other robots, own delivery point), "
                              "with which independent DQN learns the four-robot cases (docs/results.md); local, "
                              f"an egocentric window (default: {observation_defaults()})")
     parser.add_argument("--resume", action="store_true",
-                        help="continue the run in --out from its checkpoint for --episodes more episodes, appending "
-                             "to its episodes.csv (its case, algorithm and options are kept)")
-    parser.add_argument("--force", action="store_true", help="overwrite a run already in --out")
+                        help="continue the run in --out from its last checkpoint: up to the episodes it was started "
+                             "with, or --episodes more; its episodes.csv is cut back to the checkpoint and appended "
+                             "to (its case, algorithm and options are kept)")
+    parser.add_argument("--force", action="store_true",
+                        help="replace a run already in --out (its episodes.csv, checkpoint and config.json)")
+    parser.add_argument("--checkpoint-every", type=int, default=DEFAULT_CHECKPOINT_EVERY, metavar="N",
+                        help="write the checkpoint every N episodes, so that a killed run loses at most N; 0: only "
+                             "at the end and when stopped (Ctrl-C) (default: %(default)s)")
     parser.add_argument("--window", type=int, default=100,
                         help="episodes averaged in the summary printed at the end (default: %(default)s)")
     parser.add_argument("--tensorboard", default=None, metavar="DIR",
@@ -260,14 +255,3 @@ def register(subparsers) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     _add_config_options(parser)
     parser.set_defaults(func=train)
-
-    parser = subparsers.add_parser(
-        "evaluate", help="greedy episodes of a trained run, without learning",
-        description="Load the run that warehouse-rl train wrote to --run and play greedy episodes "
-                    "(no exploration, no learning); write their episodes.csv to --out.",
-    )
-    parser.add_argument("--run", default="runs/train", help="folder of a trained run (default: %(default)s)")
-    parser.add_argument("--episodes", type=int, default=1, help="greedy episodes (default: %(default)s)")
-    parser.add_argument("--seed", type=int, default=0, help="seeds the env's first episode (default: %(default)s)")
-    parser.add_argument("--out", default=None, help="output folder (default: RUN/evaluation)")
-    parser.set_defaults(func=evaluate)

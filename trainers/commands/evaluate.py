@@ -1,0 +1,60 @@
+"""``warehouse-rl evaluate``: greedy episodes of a trained run, without learning.
+
+Loads the run that ``warehouse-rl train`` wrote to ``--run`` and plays greedy
+episodes (no exploration, no learning); writes their ``episodes.csv`` (the
+columns of training) to ``--out``, by default ``RUN/evaluation``. It never
+writes into the training run's own folder, and replaces an earlier
+evaluation only with ``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from trainers.commands.helpers import make_env, optimum, summary
+from trainers.commands.train import CONFIG_FILE, LOG_FILE
+
+
+def evaluate(args: argparse.Namespace) -> int:
+    """Greedy episodes of a trained run, without learning; write their rows to ``--out``."""
+    from trainers.common import write_log
+    from trainers.independent import check_int
+    from trainers.registry import learner_class
+    from trainers.runs import check_folder, read_run_config, refuse_existing
+
+    check_int("--episodes", args.episodes, minimum=1)
+    run = check_folder(args.run, "--run")
+    saved = read_run_config(run / CONFIG_FILE)
+    out = check_folder(run / "evaluation" if args.out is None else args.out)
+    if out.resolve() == run.resolve() or (out / CONFIG_FILE).exists():
+        raise ValueError(f"--out {out} holds a training run: evaluation never writes over a run's files; "
+                         "leave --out out (RUN/evaluation) or give another folder")
+    refuse_existing(out, [LOG_FILE], force=args.force, resume=None)
+    checkpoint = run / saved["checkpoint"]
+    if not checkpoint.exists():
+        raise FileNotFoundError(f"{checkpoint} is missing: the run stopped before its first checkpoint; "
+                                f"continue it with warehouse-rl train --resume --out {run}")
+    cls = learner_class(saved["algo"])
+    env = make_env(saved["case"], saved["reward_closer"], saved["max_cycles"], saved["observation"])
+    learner = cls.load(checkpoint, env)
+    rows = learner.evaluate(args.episodes, seed=args.seed)
+    write_log(out / LOG_FILE, rows)
+    print(f"wrote {out / LOG_FILE}")
+    print(summary(rows, args.episodes, optimum(env)))
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``evaluate`` sub-command."""
+    parser = subparsers.add_parser(
+        "evaluate", help="greedy episodes of a trained run, without learning",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--run", default="runs/train", help="folder of a trained run (default: %(default)s)")
+    parser.add_argument("--episodes", type=int, default=1, help="greedy episodes (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="seeds the env's first episode (default: %(default)s)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output folder; never the run's own (default: RUN/evaluation)")
+    parser.add_argument("--force", action="store_true", help="replace the episodes.csv of an earlier evaluation")
+    parser.set_defaults(func=evaluate)

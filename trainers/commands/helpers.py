@@ -1,0 +1,45 @@
+"""What ``train`` and ``evaluate`` share: the env of a run, its optimum, the summary they print."""
+
+from __future__ import annotations
+
+
+def make_env(case: int, reward_closer: float, max_cycles: int, observation: str):
+    """The AEC env of one of the report's cases with a run's env options."""
+    from warehouse_env import env, paper_case
+
+    return env(paper_case(case, reward_closer=reward_closer, max_cycles=max_cycles, observation=observation))
+
+
+def optimum(env) -> dict[str, float]:
+    """Each robot's return in the exact optimal plan of the env's warehouse."""
+    from warehouse_env.planning import optimal_plan
+
+    return optimal_plan(env.unwrapped.config).returns
+
+
+def summary(rows: list[dict], window: int, best: dict[str, float]) -> str:
+    """Per agent: mean return (and its share of the agent's optimum), moves, collisions, delivered.
+
+    The means are over the last ``window`` episodes; ``best`` is each agent's
+    return in the exact planner's optimal joint plan.
+    """
+    import numpy as np
+
+    agents = list(dict.fromkeys(r["agent"] for r in rows))
+    last = max(r["episode"] for r in rows) if rows else -1
+    lines = [f"means over the last {window} episodes (return, of optimum, moves, collisions, delivered):"]
+    for agent in agents:
+        mine = [r for r in rows if r["agent"] == agent and r["episode"] > last - window]
+        ret, moves, collisions, delivered = (
+            float(np.mean([float(r[m]) for r in mine])) for m in ("return", "moves", "collisions", "delivered"))
+        share = f"{ret / best[agent]:.0%} of {best[agent]:.2f}" if ret >= 0 < best[agent] else \
+            f"< 0 (optimum {best[agent]:.2f})"
+        lines.append(f"  {agent}: {ret:.2f}, {share}, {moves:.2f}, {collisions:.2f}, {delivered:.2f}")
+    if last + 1 > window:
+        per_episode = np.zeros(last + 1)
+        for r in rows:
+            per_episode[r["episode"]] += float(r["return"]) / len(agents)
+        blocks = [per_episode[k:k + window].mean() for k in range(0, last + 1, window)]
+        lines.append(f"mean return per agent, by blocks of {window} episodes: "
+                     + ", ".join(f"{b:.2f}" for b in blocks))
+    return "\n".join(lines)
