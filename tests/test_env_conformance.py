@@ -57,6 +57,11 @@ CONFIGS = {
     "nonsquare-local-fixed": nonsquare(observation="local", view_radius=1, fixed_agents=True),
     "nonsquare-remove-fixed-mask": nonsquare(finished="remove", fixed_agents=True, action_mask=True),
     "nonsquare-mask": nonsquare(action_mask=True),
+    "case5-flat": paper_case(5, flatten=True),
+    "nonsquare-local-flat-fixed": nonsquare(observation="local", flatten=True, fixed_agents=True),
+    "case5-mask-in-observation": paper_case(5, mask_in_observation=True, max_cycles=50),
+    "nonsquare-flat-channels-mask-in-observation-remove": nonsquare(
+        observation="channels", flatten=True, mask_in_observation=True, finished="remove"),
     "nonsquare-random-maps": nonsquare(random_maps=0.2),
     "nonsquare-shaping": nonsquare(reward_closer=0.5),
 }

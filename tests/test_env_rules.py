@@ -204,7 +204,8 @@ def test_best_return_of_one_robot_on_paper_case_1_is_8_3_in_18_moves():
         total += reward
         if terminated or truncated:
             assert terminated and not truncated
-            summary = info["episode"]
+            assert "episode" not in info and info["return"] == pytest.approx(total)
+            summary = env.episode_summary()
             env.step(None)
             continue
         r, c = info["position"]
@@ -260,7 +261,7 @@ def test_truncation_at_max_cycles_is_never_termination(fixed_agents):
     for agent in env.agent_iter():
         _, _, terminated, truncated, info = env.last()
         if terminated or truncated:
-            flags[agent] = (terminated, truncated, info["episode"])
+            flags[agent] = (terminated, truncated, env.episode_summary())
             env.step(None)
         else:
             env.step(LEFT if agent == "robot_0" else DOWN)  # both into a wall
@@ -278,7 +279,9 @@ def test_truncation_in_the_parallel_form():
         _, _, terminations, truncations, infos = env.step({a: LEFT for a in env.agents})
         assert terminations == {"robot_0": False, "robot_1": False}
         assert truncations == dict.fromkeys(terminations, cycle == 2)
-    assert env.agents == [] and infos["robot_0"]["episode"]["success"] is False
+    assert env.agents == [] and env.episode_summary()["success"] is False
+    assert all(set(info) == {"position", "delivery_point", "collisions", "moves", "delivered", "return"}
+               for info in infos.values())
 
 
 def test_the_parallel_form_ignores_actions_for_robots_that_have_left():
@@ -329,8 +332,7 @@ def test_fixed_agents_end_together():
     assert env.agent_selection == "robot_1" and env.terminations == {"robot_0": False, "robot_1": False}
     env.step(DOWN)  # robot_1 delivers at (2, 2)
     assert env.terminations == {"robot_0": True, "robot_1": True}
-    assert env.infos["robot_0"]["episode"] == env.infos["robot_1"]["episode"]
-    assert env.infos["robot_0"]["episode"]["success"] is True
+    assert env.episode_summary()["success"] is True
 
 
 # --- infos ---------------------------------------------------------------------------------------
@@ -346,7 +348,7 @@ b # . . a
 @pytest.mark.parametrize("action_mask", [False, True])
 def test_infos_per_robot(action_mask):
     env = make(NONSQUARE, action_mask=action_mask)
-    keys = {"position", "delivery_point", "collisions", "moves", "delivered"}
+    keys = {"position", "delivery_point", "collisions", "moves", "delivered", "return"}
     if action_mask:
         keys.add("action_mask")
     assert all(set(info) == keys for info in env.infos.values())
@@ -358,6 +360,7 @@ def test_infos_per_robot(action_mask):
     info0, info1 = env.infos["robot_0"], env.infos["robot_1"]
     assert (info0["collisions"], info0["moves"], info0["position"]) == (1, 1, (0, 0))
     assert (info1["collisions"], info1["moves"], info1["position"]) == (0, 1, (1, 1))
+    assert (info0["return"], info1["return"]) == (pytest.approx(-2.0), pytest.approx(-0.1))
     if action_mask:
         # order right, left, up, down; walls and obstacles count, robots do not
         assert info0["action_mask"].dtype == np.int8
@@ -580,7 +583,7 @@ def test_one_cycle_episode_truncates_every_robot():
     for agent in env.agent_iter():
         _, _, terminated, truncated, info = env.last()
         if terminated or truncated:
-            ends[agent] = (terminated, truncated, info["episode"]["cycles"])
+            ends[agent] = (terminated, truncated, env.episode_summary()["cycles"])
             env.step(None)
         else:
             env.step(DOWN if agent in ("robot_0", "robot_1") else UP)
@@ -628,3 +631,34 @@ def test_docs_embed_the_docstring_sections():
         assert text, f"docstring section {name} is empty"
         assert text in docs, f"docs/environment.md does not contain the docstring's {name} section verbatim"
         assert re.search(rf"#+ {name}\b", DOCS.read_text()), f"docs/environment.md has no heading {name}"
+
+
+# --- observation formats for other libraries -------------------------------------------------------
+@pytest.mark.parametrize("observation", ["paper", "channels", "local"])
+def test_flatten_gives_the_mode_as_a_float32_vector(observation):
+    plain, flat = (make(NONSQUARE, observation=observation, flatten=f) for f in (False, True))
+    space = flat.observation_space("robot_0")
+    assert space.dtype == np.float32 and space.shape == (int(np.prod(plain.observation_space("robot_0").shape)),)
+    for action in (RIGHT, DOWN, LEFT, UP):
+        for agent in plain.agents:
+            obs = flat.observe(agent)
+            assert obs.dtype == np.float32 and space.contains(obs)
+            np.testing.assert_array_equal(obs, plain.observe(agent).astype(np.float32).ravel())
+        plain.step(action)
+        flat.step(action)
+
+
+def test_mask_in_observation_is_pettingzoos_classic_dict():
+    env = make(NONSQUARE, mask_in_observation=True, observation="channels")
+    plain = make(NONSQUARE, observation="channels", action_mask=True)
+    assert set(env.observation_space("robot_0").spaces) == {"observation", "action_mask"}
+    assert "action_mask" not in env.infos["robot_0"], "the info mask is its own option"
+    env.step(UP)
+    plain.step(UP)
+    obs = env.observe("robot_0")
+    assert env.observation_space("robot_0").contains(obs)
+    np.testing.assert_array_equal(obs["action_mask"], [1, 0, 0, 1])
+    np.testing.assert_array_equal(obs["action_mask"], plain.infos["robot_0"]["action_mask"])
+    np.testing.assert_array_equal(obs["observation"], plain.observe("robot_0"))
+    obs["action_mask"][:] = 0
+    np.testing.assert_array_equal(env.observe("robot_0")["action_mask"], [1, 0, 0, 1])  # a fresh copy

@@ -33,11 +33,14 @@ from collections.abc import Callable, Mapping
 from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from gymnasium import spaces
 
 from trainers.common import EpisodeLog, EpisodeStats
+
+EPSILON_SCHEDULES = ("step", "episode")
 
 CHECKPOINT_FORMAT = "warehouse-rl-checkpoint"
 """The ``format`` entry of every checkpoint this package writes."""
@@ -50,18 +53,29 @@ class LearnerConfig:
     epsilon_start: float = 0.9
     """Initial exploration rate (Table II)."""
     epsilon_decay: float = 0.995
-    """Multiplied into an agent's epsilon after each of its steps (Table II)."""
+    """Multiplied into an agent's epsilon after each of its steps (Table II), or after each episode
+    under ``epsilon_per="episode"``."""
     epsilon_min: float = 0.01
     """Floor of the exploration rate (Table II)."""
     alpha: float = 0.001
     """Learning rate (Table II): the Q-table step size, or the optimiser's learning rate."""
     gamma: float = 0.9
     """Discount factor (Table II)."""
+    epsilon_per: Literal["step", "episode"] = "step"
+    """When epsilon decays: ``"step"``, after each of the agent's moves (the report's text);
+    ``"episode"``, once at the end of every episode (a reading of the report's Algorithm 1, which
+    places no decay in the loop)."""
+    greedy_after: int = 0
+    """0: explore all through training. N > 0: after N training episodes every action is greedy,
+    whatever epsilon is (a reading of the report's last-100 figures, which show no exploratory
+    move)."""
 
     def __post_init__(self):
         for name in ("epsilon_start", "epsilon_decay", "epsilon_min", "gamma"):
             check_number(name, getattr(self, name), low=0.0, high=1.0)
         check_number("alpha", self.alpha, low=0.0, high=math.inf)
+        check_choice("epsilon_per", self.epsilon_per, EPSILON_SCHEDULES)
+        check_int("greedy_after", self.greedy_after, minimum=0)
         if self.alpha == 0.0:
             raise ValueError("alpha must be > 0 (a learning rate of 0 learns nothing), got 0")
         if self.epsilon_min > self.epsilon_start:
@@ -187,6 +201,8 @@ class IndependentLearner:
         self.steps = np.zeros(len(self.agents), dtype=np.int64)
         """Actions taken in training, per agent."""
         self.episodes_done = 0
+        self._exploring = 1.0
+        """1.0 while the agents explore, 0.0 after ``config.greedy_after`` episodes (multiplies epsilon)."""
         self._env_state: dict | None = None
         """The env's generator state after training (None: not trained yet, the next episode seeds the env)."""
         self._eval_rng = np.random.default_rng(self._eval_seed)
@@ -215,12 +231,13 @@ class IndependentLearner:
     def _explore(self, i: int, observation) -> int:
         """Epsilon-greedy action of agent ``i`` (0-based); decays its epsilon afterwards."""
         rng = self._rngs[i]
-        if rng.random() < self.epsilon[i]:
+        if rng.random() < self.epsilon[i] * self._exploring:
             action = int(rng.integers(self.n_actions[i]))
         else:
             action = self._greedy(i, observation, rng)
         config = self.config
-        self.epsilon[i] = max(config.epsilon_min, self.epsilon[i] * config.epsilon_decay)
+        if config.epsilon_per == "step":
+            self.epsilon[i] = max(config.epsilon_min, self.epsilon[i] * config.epsilon_decay)
         self.steps[i] += 1
         return action
 
@@ -252,7 +269,11 @@ class IndependentLearner:
                 rng.bit_generator.state = self._env_state
             with self._training():
                 for _ in range(episodes):
+                    greedy_after = self.config.greedy_after
+                    self._exploring = float(greedy_after == 0 or self.episodes_done < greedy_after)
                     stats = self._episode(self.seed if self._env_state is None else None)
+                    if self.config.epsilon_per == "episode":
+                        self.epsilon[:] = np.maximum(self.config.epsilon_min, self.epsilon * self.config.epsilon_decay)
                     rng = _env_generator(env)  # a seeded reset may have replaced the generator
                     self._env_state = {} if rng is None else rng.bit_generator.state
                     rows = stats.rows(self.episodes_done)

@@ -505,7 +505,8 @@ def _channels_config(env) -> WarehouseConfig:
             "env must be a warehouse env (warehouse_env.env(...) or parallel_env(...)) or a "
             f"WarehouseConfig, got {type(env).__name__}"
         )
-    return dataclasses.replace(config, observation="channels", fixed_agents=False, render_mode=None)
+    return dataclasses.replace(config, observation="channels", fixed_agents=False, flatten=False,
+                               mask_in_observation=False, render_mode=None)
 
 
 def _sb3_params(model_bytes: bytes) -> dict:

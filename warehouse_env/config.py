@@ -87,6 +87,14 @@ class WarehouseConfig:
     action_mask: bool = False
     """Put ``infos[robot]["action_mask"]`` (int8, 1 = the move is not blocked
     by a wall or an obstacle) in every robot's info."""
+    flatten: bool = False
+    """Give each observation as one float32 vector (the mode's array in C
+    order, cast to float32): the input that the default models of RLlib,
+    BenchMARL, AgileRL, TorchRL and Stable-Baselines3 take."""
+    mask_in_observation: bool = False
+    """Make each observation PettingZoo's classic Dict ``{"observation": ...,
+    "action_mask": int8 (4,)}`` (the mask of ``action_mask``), where Tianshou
+    and other libraries look for the mask."""
     random_maps: float | None = None
     """None: the map above is used every episode. A float d in [0, 0.9]: every
     ``reset`` draws a new solvable map of the same size and robot count with
@@ -109,7 +117,7 @@ class WarehouseConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise TypeError(f"{name} must be a finite number, got {value!r}")
             object.__setattr__(self, name, float(value))
-        for name in ("fixed_agents", "action_mask"):
+        for name in ("fixed_agents", "action_mask", "flatten", "mask_in_observation"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
         _check_choice("observation", self.observation, OBSERVATION_MODES)

@@ -15,7 +15,7 @@ from warehouse_env import render as rendering
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import DELIVERED, N_ACTIONS, Warehouse, open_moves
 from warehouse_env.layouts import random_map
-from warehouse_env.observations import make_encoder
+from warehouse_env.observations import FlatEncoder, MaskedEncoder, make_encoder
 
 
 def make_config(config: WarehouseConfig | None, render_mode: str | None, fields: dict) -> WarehouseConfig:
@@ -112,12 +112,18 @@ class _WarehouseBase:
             pad=config.view_radius if config.observation == "local" else 0,
         )
         self._encoder = make_encoder(config.observation, self.world, config.view_radius)
+        if config.flatten:
+            self._encoder = FlatEncoder(self._encoder)
+        if config.mask_in_observation:
+            self._encoder = MaskedEncoder(self._encoder, self._mask_of, N_ACTIONS)
         self._observation_spaces = {a: self._encoder.space for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
         self.state_space = spaces.Box(
             0, config.n_robots + 1, (config.rows, config.cols), dtype=np.int16
         )
-        self._masks = _static_action_masks(self.world) if config.action_mask else None
+        self._mask_info = config.action_mask
+        masked = config.action_mask or config.mask_in_observation
+        self._masks = _static_action_masks(self.world) if masked else None
         self._started = False
         self.np_random, self._np_random_seed = seeding.np_random()
         self.cycle = 0
@@ -145,6 +151,11 @@ class _WarehouseBase:
         except KeyError:
             raise self._unknown(agent) from None
         return self._encoder(i)
+
+    def _mask_of(self, i: int) -> np.ndarray:
+        """Robot ``i``'s action mask where it stands (walls and obstacles)."""
+        r, c = self.world.positions[i]
+        return self._masks[r * self.world.cols + c]
 
     def _unknown(self, agent) -> KeyError:
         return KeyError(f"{agent!r} is not a robot of this env: the robots are {', '.join(self.possible_agents)}")
@@ -181,10 +192,10 @@ class _WarehouseBase:
             "collisions": 0,
             "moves": 0,
             "delivered": False,
+            "return": 0.0,
         }
-        if self._masks is not None:
-            r, c = world.positions[i]
-            info["action_mask"] = self._masks[r * world.cols + c]
+        if self._mask_info:
+            info["action_mask"] = self._mask_of(i)
         return info
 
     def _move(self, i: int, action: int, info: dict) -> float:
@@ -199,7 +210,8 @@ class _WarehouseBase:
             info["delivered"] = True
             self._delivered_cycle[i] = self.cycle + 1
             self._arrived = True
-        if self._masks is not None:
+        info["return"] = world.returns[i]
+        if self._mask_info:
             info["action_mask"] = self._masks[pos[0] * world.cols + pos[1]]
         return reward
 
@@ -208,8 +220,7 @@ class _WarehouseBase:
 
         A robot that delivered during the cycle ends now; everyone ends when all
         have delivered or ``max_cycles`` cycles have passed. With
-        ``fixed_agents``, robots end only together. The last robots to end get
-        the episode summary in their info under ``"episode"``.
+        ``fixed_agents``, robots end only together.
         """
         self.cycle += 1
         truncate = self.cycle >= self.max_cycles
@@ -219,16 +230,8 @@ class _WarehouseBase:
         done = self.world.done
         index = self._index
         if self.config.fixed_agents:
-            over = truncate or all(done)
-            ending = list(order) if over else []
-        else:
-            ending = [a for a in order if truncate or done[index[a]]]
-            over = len(ending) == len(order)
-        if over:
-            summary = self.episode_summary()
-            for a in ending:
-                infos[a]["episode"] = summary
-        return ending
+            return list(order) if truncate or all(done) else []
+        return [a for a in order if truncate or done[index[a]]]
 
     def episode_summary(self) -> dict:
         """Per-robot return, moves, collisions and delivery; success, makespan, sum of costs.
@@ -318,8 +321,11 @@ class WarehouseEnv(_WarehouseBase, AECEnv):
         (with ``fixed_agents=True`` it stays as a no-op until the episode
         ends). The episode terminates when every robot has delivered. After
         ``max_cycles`` cycles (default 500) the robots still acting are
-        truncated, never terminated. The last robots to finish carry the
-        episode summary in ``infos[robot]["episode"]``.
+        truncated, never terminated. ``episode_summary()`` sums the episode up;
+        each robot's info holds only numbers and arrays (``position``,
+        ``delivery_point``, ``moves``, ``collisions``, ``delivered``,
+        ``return``, and ``action_mask`` when asked for), which every library
+        can batch.
 
     Arguments:
         ``config``: a ``WarehouseConfig`` (default: the report's case 5), and

@@ -2,6 +2,8 @@
 
 Each encoder has a cached ``space`` and is called as ``encoder(i)`` for robot
 ``i``; the returned array always has the space's dtype and is a fresh copy.
+:class:`FlatEncoder` and :class:`MaskedEncoder` wrap another encoder (the
+config's ``flatten`` and ``mask_in_observation``).
 """
 
 from __future__ import annotations
@@ -73,6 +75,35 @@ class LocalEncoder:
         gr, gc = world.goals[i]
         obs[2, p + min(max(gr - r, -p), p), p + min(max(gc - c, -p), p)] = 1.0
         return obs
+
+
+class FlatEncoder:
+    """Another encoder's observation as one float32 vector (C order), the input of a default MLP."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        box = inner.space
+        self.space = spaces.Box(float(box.low.min()), float(box.high.max()), (int(np.prod(box.shape)),),
+                                dtype=np.float32)
+
+    def __call__(self, i: int) -> np.ndarray:
+        return self.inner(i).astype(np.float32).reshape(-1)
+
+
+class MaskedEncoder:
+    """PettingZoo's classic convention: ``{"observation": ..., "action_mask": int8 (4,)}``.
+
+    ``mask(i)`` gives robot ``i``'s mask (1 = the move is not blocked by a wall
+    or an obstacle).
+    """
+
+    def __init__(self, inner, mask, n_actions: int):
+        self.inner, self.mask = inner, mask
+        self.space = spaces.Dict({"observation": inner.space,
+                                  "action_mask": spaces.Box(0, 1, (n_actions,), dtype=np.int8)})
+
+    def __call__(self, i: int) -> dict:
+        return {"observation": self.inner(i), "action_mask": self.mask(i).copy()}
 
 
 def make_encoder(observation: str, world: Warehouse, radius: int):
