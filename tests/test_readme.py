@@ -1,8 +1,8 @@
 """The code in README.md and docs/environment.md runs, and its drawings match the env.
 
 Every ```python block is executed (in a fresh namespace, in a temporary
-directory). The ```py blocks of docs/environment.md are recipes for libraries
-that are not dependencies of this project: they are compiled, not run.
+directory). Recipes for other libraries live in docs/integrations/, where the
+integration tests run them in each library's venv.
 """
 
 from __future__ import annotations
@@ -31,7 +31,6 @@ def blocks(language: str) -> list[tuple[str, int, str]]:
 
 
 PYTHON = blocks("python")
-RECIPES = blocks("py")
 
 
 def test_each_document_has_python_examples():
@@ -44,9 +43,8 @@ def test_python_block_runs(code, tmp_path, monkeypatch):
     exec(compile(code, "<doc block>", "exec"), {"__name__": "__doc_block__"})
 
 
-@pytest.mark.parametrize("code", [c for _, _, c in RECIPES], ids=[f"{n}-{k}" for n, k, _ in RECIPES])
-def test_recipe_block_compiles(code):
-    compile(code, "<doc recipe>", "exec")
+def test_no_block_is_left_unrun():
+    assert blocks("py") == [], "a ```py block here would not be run: make it ```python, or move it to docs/integrations"
 
 
 def test_readme_starts_with_the_make_commands():

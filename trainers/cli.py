@@ -20,12 +20,22 @@ COMMAND_MODULES = (
 """Modules (under ``trainers.commands``) that register a sub-command, in help order."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose mistakes are one line: ``warehouse-rl train: error: ...`` (exit 2)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from warehouse_env import __version__
+
+    parser = _Parser(
         prog="warehouse-rl",
         description="Train, evaluate and plan in the multi-robot warehouse (Dalbom and Eriksson, 2019).",
     )
-    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
         importlib.import_module(f"trainers.commands.{name}").register(subparsers)
     return parser
@@ -42,7 +52,9 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; a mistake in its input is one ``warehouse-rl COMMAND: error: ...`` line and exit 2."""
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # here, so that a closed pipe (``| head``) is caught below, not at exit
+        return code
     except (ValueError, TypeError) as err:
         message = str(err)
     except OSError as err:

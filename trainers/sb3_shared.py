@@ -5,7 +5,7 @@ observation, whose fourth plane is the robot's own delivery point, so one
 policy can serve every robot. :class:`~trainers.vec_env.SharedPolicyVecEnv`
 turns ``n_envs`` env copies into one SB3 ``VecEnv`` slot per robot per copy;
 :class:`SharedPPOLearner` (``--algo ppo-shared``) trains it with PPO,
-:class:`SharedDQNLearner` (``--algo dqn-shared``) with DQN.
+:class:`SharedDQNLearner` (``dqn-shared``, from Python only: it needs a ``timesteps`` budget) with DQN.
 
 The policy's features are egocentric
 (:class:`~trainers.vec_env.EgocentricExtractor`): the planes are re-centred on
@@ -310,7 +310,7 @@ class SharedPolicyLearner:
         check_int(name, budget, minimum=0)
         if budget == 0:
             return self
-        if episodes is not None and not self._episode_budget_ok:
+        if episodes is not None and not self.episode_budget:
             raise ValueError(f"{self.algorithm}'s exploration schedule needs a timesteps=N budget, not episodes=N")
         from tqdm.auto import tqdm
 
@@ -333,7 +333,8 @@ class SharedPolicyLearner:
                 csv_log.close()
         return self
 
-    _episode_budget_ok = True
+    episode_budget = True
+    """Whether ``learn`` takes an ``episodes=N`` budget (what ``warehouse-rl train --episodes`` gives)."""
     _samples_actions = True
 
     def predict(self, agent: str, observation, deterministic: bool = True) -> int:
@@ -463,11 +464,12 @@ class SharedPPOLearner(SharedPolicyLearner):
 
 
 class SharedDQNLearner(SharedPolicyLearner):
-    """The shared policy trained by SB3's DQN (``--algo dqn-shared``; needs a ``timesteps`` budget)."""
+    """The shared policy trained by SB3's DQN (``dqn-shared``; needs a ``timesteps`` budget, so not offered by
+    ``warehouse-rl train``)."""
 
     Config = SharedDQNConfig
     algorithm = "dqn-shared"
-    _episode_budget_ok = False
+    episode_budget = False
     _samples_actions = False
 
     def _make_model(self, policy_kwargs: dict):

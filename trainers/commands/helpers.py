@@ -1,6 +1,11 @@
-"""What ``train`` and ``evaluate`` share: the env of a run, its optimum, the summary they print."""
+"""What the commands share: the env of a run, its optimum, the summary they print, plural words."""
 
 from __future__ import annotations
+
+
+def plural(count: int, word: str) -> str:
+    """``1 collision``, ``2 collisions``, ``0 cycles``."""
+    return f"{count} {word}{'' if count == 1 else 's'}"
 
 
 def make_env(case: int, reward_closer: float, max_cycles: int, observation: str):

@@ -13,6 +13,7 @@ import dataclasses
 import time
 from pathlib import Path
 
+from trainers.commands.helpers import plural
 from warehouse_env import WarehouseConfig, paper_case
 from warehouse_env.config import FINISHED_MODES
 from warehouse_env.core import ACTION_NAMES
@@ -102,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     config, name = load_config(args)
     config = dataclasses.replace(config, render_mode=None)
     print(
-        f"map: {name} ({config.rows}x{config.cols}, {config.n_robots} robot{'s' * (config.n_robots != 1)}, "
+        f"map: {name} ({config.rows}x{config.cols}, {plural(config.n_robots, 'robot')}, "
         f"finished={config.finished}, max_cycles={config.max_cycles})"
     )
     start = time.perf_counter()
@@ -112,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{label}: {plan.total_return:.2f} ({describe(plan)}; {plan.nodes} nodes, {seconds:.2f} s)")
     for agent, value in plan.returns.items():
         state = "delivers" if plan.delivered[agent] else "does not deliver"
-        print(f"  {agent}: {value:.2f} ({state}, {plan.collisions[agent]} collisions)")
+        print(f"  {agent}: {value:.2f} ({state}, {plural(plan.collisions[agent], 'collision')})")
     print(f"bound (sum of single-robot shortest paths): {upper_bound(config).total_return:.2f}")
     if plan.kind == "budget-exhausted":
         print("feasible plan (prioritised planning): the plan above")
@@ -126,8 +127,8 @@ def run(args: argparse.Namespace) -> int:
     collisions = sum(metrics["collisions"].values())
     delivered = sum(metrics["delivered"].values())
     print(
-        f"replay through the env: return {metrics['total_return']:.2f}, {collisions} collisions, "
-        f"{delivered}/{config.n_robots} delivered, {metrics['cycles']} cycles"
+        f"replay through the env: return {metrics['total_return']:.2f}, {plural(collisions, 'collision')}, "
+        f"{delivered}/{config.n_robots} delivered, {plural(metrics['cycles'], 'cycle')}"
     )
     if not plan.success and plan.optimal:
         print(

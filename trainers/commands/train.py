@@ -214,7 +214,8 @@ def register(subparsers) -> None:
     parser.add_argument("--case", type=int, choices=(1, 2, 3, 4, 5), default=None,
                         help="the report's case (Table III): 1 one robot, 2-3 two robots, 4 four robots without "
                              f"obstacles, 5 four robots with obstacles (default: {RUN_DEFAULTS['case']})")
-    parser.add_argument("--algo", choices=tuple(ALGORITHMS), default=None,
+    trainable = tuple(name for name in ALGORITHMS if getattr(ALGORITHMS[name], "episode_budget", True))
+    parser.add_argument("--algo", choices=trainable, default=None,
                         help=f"the learner (trainers.registry): q independent tabular Q-learning, dqn independent "
                              "DQN (docs/trainers.md); the -shared ones train one Stable-Baselines3 policy for all "
                              f"robots (docs/shared_policy.md) (default: {RUN_DEFAULTS['algo']})")

@@ -1,0 +1,44 @@
+"""The installed ``warehouse-rl`` reads well: a version, one-line mistakes, plurals, a quiet closed pipe."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import warehouse_env
+
+EXE = str(Path(sys.executable).with_name("warehouse-rl"))
+
+
+def run(*argv):
+    return subprocess.run([EXE, *argv], capture_output=True, text=True, timeout=120)
+
+
+def test_version():
+    result = run("--version")
+    assert result.returncode == 0 and result.stdout.strip() == f"warehouse-rl {warehouse_env.__version__}"
+
+
+def test_a_bad_choice_is_one_line_without_the_usage():
+    for argv, command in ((["train", "--case", "7"], "train"), (["sweep", "--algo", "sarsa"], "sweep"),
+                          (["nonsense"], "")):
+        result = run(*argv)
+        lines = result.stderr.strip().splitlines()
+        assert result.returncode == 2 and len(lines) == 1, result.stderr
+        assert lines[0].startswith(f"warehouse-rl{' ' * bool(command)}{command}: error: ")
+        assert "invalid choice" in lines[0] and "--help" in lines[0]
+
+
+def test_train_offers_only_what_it_can_run():
+    result = run("train", "--algo", "dqn-shared")
+    assert result.returncode == 2 and "invalid choice: 'dqn-shared'" in result.stderr
+
+
+def test_plan_speaks_in_plurals_and_stops_quietly_when_the_pipe_closes():
+    text = run("plan", "--case", "1").stdout
+    assert "1 robot," in text and "(delivers, 0 collisions)" in text and "18 cycles" in text
+    reader = subprocess.Popen([EXE, "plan", "--case", "5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    reader.stdout.close()  # the reader goes away before the command writes (as ``| head`` does)
+    _, err = reader.communicate(timeout=120)
+    assert reader.returncode == 0 and err == b"", err.decode()
