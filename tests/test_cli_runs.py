@@ -237,3 +237,22 @@ def test_sweep_with_another_grid_does_not_replace_the_first(tmp_path):
     one_error_line(cli(*sweep, "--grid", "gamma=0.5"), "sweep", "--resume", "--force")
     one_error_line(cli(*sweep, "--grid", "gamma=0.5", "--resume"), "sweep", "other settings", "gamma")
     assert snapshot(tmp_path) == before
+
+
+def test_evaluate_writes_the_first_episode_as_a_gif_and_never_over_one(q_run, tmp_path):
+    from PIL import Image
+
+    from trainers.common import read_log
+
+    out, gif = tmp_path / "eval", tmp_path / "episode.gif"
+    cli("evaluate", "--run", q_run, "--out", out, "--gif", gif, check_ok=True)
+    (row,) = read_log(out / "episodes.csv")
+    with Image.open(gif) as image:
+        assert image.n_frames == row["moves"] + 1, "one frame at the start and one per cycle of the one robot"
+        assert image.size == (10 * 32, 10 * 32 + 18)
+    before = gif.read_bytes()
+    one_error_line(cli("evaluate", "--run", q_run, "--out", tmp_path / "again", "--gif", gif), "evaluate",
+                   str(gif), "--force")
+    one_error_line(cli("evaluate", "--run", q_run, "--out", tmp_path / "png", "--gif", tmp_path / "x.png"),
+                   "evaluate", ".gif")
+    assert gif.read_bytes() == before

@@ -8,11 +8,12 @@ def plural(count: int, word: str) -> str:
     return f"{count} {word}{'' if count == 1 else 's'}"
 
 
-def make_env(case: int, reward_closer: float, max_cycles: int, observation: str):
+def make_env(case: int, reward_closer: float, max_cycles: int, observation: str, render_mode: str | None = None):
     """The AEC env of one of the report's cases with a run's env options."""
     from warehouse_env import env, paper_case
 
-    return env(paper_case(case, reward_closer=reward_closer, max_cycles=max_cycles, observation=observation))
+    return env(paper_case(case, reward_closer=reward_closer, max_cycles=max_cycles, observation=observation,
+                          render_mode=render_mode))
 
 
 def optimum(env) -> dict[str, float]:

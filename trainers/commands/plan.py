@@ -20,9 +20,6 @@ from warehouse_env.core import ACTION_NAMES
 from warehouse_env.env import WarehouseEnv
 from warehouse_env.planning import Plan, feasible_plan, optimal_plan, replay, upper_bound
 
-GIF_FRAME_MS = 250
-"""Display time of one cycle in a ``--gif`` animation."""
-
 
 def register(subparsers) -> None:
     """Add the ``plan`` sub-command to the ``warehouse-rl`` parser."""
@@ -159,14 +156,10 @@ def by_cycle(plan: Plan) -> list[list[tuple[str, int]]]:
 
 
 def write_gif(config: WarehouseConfig, plan: Plan, path: Path) -> None:
-    """The plan as an animated GIF, one frame per cycle (Pillow, imported here)."""
-    try:
-        from PIL import Image
-    except ImportError:
-        raise ValueError(
-            'writing a GIF needs Pillow: pip install "warehouse-env[train]" (matplotlib brings it) or pillow'
-        ) from None
-    frames = replay(WarehouseEnv(config, render_mode="rgb_array"), plan, record=True)["frames"]
-    images = [Image.fromarray(frame) for frame in frames]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=GIF_FRAME_MS, loop=0)
+    """The plan played through the env as an animated GIF, one frame per cycle (Pillow, imported then)."""
+    from trainers.commands.animation import episode_frames, write_episode_gif
+
+    actions = iter(plan.actions)
+    records = episode_frames(WarehouseEnv(config, render_mode="rgb_array"), lambda agent, obs: next(actions),
+                             seed=None)
+    write_episode_gif(records, path, list(config.agents))
