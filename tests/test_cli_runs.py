@@ -244,8 +244,9 @@ def test_evaluate_writes_the_first_episode_as_a_gif_and_never_over_one(q_run, tm
 
     from trainers.common import read_log
 
-    out, gif = tmp_path / "eval", tmp_path / "episode.gif"
-    cli("evaluate", "--run", q_run, "--out", out, "--gif", gif, check_ok=True)
+    out, gif, page = tmp_path / "eval", tmp_path / "episode.gif", tmp_path / "episode.html"
+    cli("evaluate", "--run", q_run, "--out", out, "--gif", gif, "--html", page, check_ok=True)
+    assert page.read_text().startswith("<!doctype html>")
     (row,) = read_log(out / "episodes.csv")
     with Image.open(gif) as image:
         assert image.n_frames == row["moves"] + 1, "one frame at the start and one per cycle of the one robot"
@@ -255,4 +256,6 @@ def test_evaluate_writes_the_first_episode_as_a_gif_and_never_over_one(q_run, tm
                    str(gif), "--force")
     one_error_line(cli("evaluate", "--run", q_run, "--out", tmp_path / "png", "--gif", tmp_path / "x.png"),
                    "evaluate", ".gif")
+    one_error_line(cli("evaluate", "--run", q_run, "--out", tmp_path / "h", "--html", tmp_path / "x.htm"),
+                   "evaluate", ".html")
     assert gif.read_bytes() == before

@@ -12,10 +12,12 @@ import numpy as np
 from warehouse_env.core import Warehouse
 
 CELL_PIXELS = 32
-_BACKGROUND = (245, 245, 240)
-_GRIDLINE = (200, 200, 195)
-_SHELF = (90, 70, 50)
-_PALETTE = np.array(
+"""Side of one cell in an ``rgb_array`` image; the colours below are the image's (the HTML replay draws with
+them too)."""
+BACKGROUND = (245, 245, 240)
+GRIDLINE = (200, 200, 195)
+SHELF = (90, 70, 50)
+PALETTE = np.array(
     [
         (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
         (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207),
@@ -55,16 +57,16 @@ def rgb_array(world: Warehouse, cell: int = CELL_PIXELS) -> np.ndarray:
     pending delivery point a hollow square in its robot's colour.
     """
     image = np.empty((world.rows * cell, world.cols * cell, 3), dtype=np.uint8)
-    image[:] = _BACKGROUND
-    image[::cell, :] = _GRIDLINE
-    image[:, ::cell] = _GRIDLINE
+    image[:] = BACKGROUND
+    image[::cell, :] = GRIDLINE
+    image[:, ::cell] = GRIDLINE
     m = max(cell // 8, 1)
     for r, c in zip(*np.nonzero(world.obstacles)):
-        image[r * cell + 1 : (r + 1) * cell, c * cell + 1 : (c + 1) * cell] = _SHELF
+        image[r * cell + 1 : (r + 1) * cell, c * cell + 1 : (c + 1) * cell] = SHELF
     for i, (r, c) in enumerate(world.goals):
         if world.done[i]:
             continue
-        colour = _PALETTE[i % len(_PALETTE)]
+        colour = PALETTE[i % len(PALETTE)]
         y, x = r * cell, c * cell
         image[y + m : y + cell - m + 1, x + m : x + 2 * m] = colour
         image[y + m : y + cell - m + 1, x + cell - 2 * m + 1 : x + cell - m + 1] = colour
@@ -73,7 +75,7 @@ def rgb_array(world: Warehouse, cell: int = CELL_PIXELS) -> np.ndarray:
     for i, (r, c) in enumerate(world.positions):
         if not world.on_grid(i):
             continue
-        colour = _PALETTE[i % len(_PALETTE)]
+        colour = PALETTE[i % len(PALETTE)]
         inset = 2 * m if not world.done[i] else 3 * m
         image[r * cell + inset : (r + 1) * cell - inset + 1, c * cell + inset : (c + 1) * cell - inset + 1] = colour
     return image

@@ -34,8 +34,8 @@ def episode_frames(env, choose: Callable[[str, object], int], seed: int | None) 
     """Play one AEC episode of ``env`` (made with ``render_mode="rgb_array"``) with ``choose(agent, obs)``.
 
     One record at the start and one after each cycle: ``frame`` (the env's image),
-    ``cycle``, and per robot ``position``, ``return`` and ``blocked`` (its move
-    in the cycle just played was blocked).
+    ``cycle``, and per robot ``position``, ``return``, ``collisions``, ``done``,
+    ``on_grid`` and ``blocked`` (its move in the cycle just played was blocked).
     """
     env.reset(seed=seed)
     world = env.unwrapped.world
@@ -45,7 +45,8 @@ def episode_frames(env, choose: Callable[[str, object], int], seed: int | None) 
         collisions = list(world.collisions)
         records.append({
             "frame": env.render(), "cycle": env.unwrapped.cycle, "position": list(world.positions),
-            "return": list(world.returns),
+            "return": list(world.returns), "done": [bool(d) for d in world.done],
+            "on_grid": [bool(world.on_grid(i)) for i in range(len(world.done))],
             "blocked": [previous is not None and c > p for c, p in zip(collisions, previous or collisions)],
             "collisions": collisions,
         })

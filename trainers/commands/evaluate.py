@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from trainers.commands.helpers import make_env, optimum, summary
+from trainers.commands.helpers import check_new_file, make_env, optimum, summary
 from trainers.commands.train import CONFIG_FILE, LOG_FILE
 
 
@@ -31,11 +31,8 @@ def evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {out} holds a training run: evaluation never writes over a run's files; "
                          "leave --out out (RUN/evaluation) or give another folder")
     refuse_existing(out, [LOG_FILE], force=args.force, resume=None)
-    if args.gif is not None:
-        if args.gif.exists() and not args.force:
-            raise ValueError(f"--gif {args.gif} exists: pass --force to replace it, or give another path")
-        if args.gif.suffix.lower() != ".gif":
-            raise ValueError(f"--gif {args.gif}: give a path ending in .gif")
+    for option, path, suffix in (("--gif", args.gif, ".gif"), ("--html", args.html, ".html")):
+        check_new_file(option, path, suffix, force=args.force)
     checkpoint = run / saved["checkpoint"]
     if not checkpoint.exists():
         raise FileNotFoundError(f"{checkpoint} is missing: the run stopped before its first checkpoint; "
@@ -46,25 +43,31 @@ def evaluate(args: argparse.Namespace) -> int:
     rows = learner.evaluate(args.episodes, seed=args.seed)
     write_log(out / LOG_FILE, rows)
     print(f"wrote {out / LOG_FILE}")
-    if args.gif is not None:
-        _write_gif(learner, saved, args)
-        print(f"wrote {args.gif} (episode 0, greedy)")
+    if args.gif is not None or args.html is not None:
+        _write_replays(learner, saved, args)
     print(summary(rows, args.episodes, optimum(env)))
     return 0
 
 
-def _write_gif(learner, saved: dict, args: argparse.Namespace) -> None:
-    """The first evaluation episode (the same seed, greedy actions) as an animated GIF."""
+def _write_replays(learner, saved: dict, args: argparse.Namespace) -> None:
+    """The first evaluation episode (the same seed, greedy actions) as a GIF and/or an HTML replay."""
     import dataclasses
 
     import warehouse_env
     from trainers.commands.animation import episode_frames, write_episode_gif
+    from trainers.commands.replay_html import write_episode_html
 
     shared = getattr(learner, "env_config", None)  # the shared policies see their own "channels" view
     env = warehouse_env.env(dataclasses.replace(shared, render_mode="rgb_array")) if shared is not None else \
         make_env(saved["case"], saved["reward_closer"], saved["max_cycles"], saved["observation"], "rgb_array")
     records = episode_frames(env, learner.predict, seed=args.seed)
-    write_episode_gif(records, args.gif, list(env.possible_agents))
+    if args.gif is not None:
+        write_episode_gif(records, args.gif, list(env.possible_agents))
+        print(f"wrote {args.gif} (episode 0, greedy)")
+    if args.html is not None:
+        title = f"{saved['algo']} on case {saved['case']}, seed {saved['seed']}: greedy episode, env seed {args.seed}"
+        write_episode_html(records, args.html, config=env.unwrapped.config, title=title)
+        print(f"wrote {args.html} (episode 0, greedy)")
 
 
 def register(subparsers) -> None:
@@ -79,8 +82,11 @@ def register(subparsers) -> None:
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder; never the run's own (default: RUN/evaluation)")
     parser.add_argument("--force", action="store_true",
-                        help="replace the episodes.csv of an earlier evaluation (and the --gif file)")
+                        help="replace the episodes.csv of an earlier evaluation (and the --gif and --html files)")
     parser.add_argument("--gif", type=Path, default=None, metavar="PATH",
                         help="also write the first episode as an animated GIF: one frame per cycle, robots "
                              "labelled by index, blocked moves outlined in red (needs Pillow)")
+    parser.add_argument("--html", type=Path, default=None, metavar="PATH",
+                        help="also write the first episode as one self-contained HTML page: play, pause, step, "
+                             "scrub, each robot's return and collisions")
     parser.set_defaults(func=evaluate)

@@ -8,6 +8,18 @@ def plural(count: int, word: str) -> str:
     return f"{count} {word}{'' if count == 1 else 's'}"
 
 
+def check_new_file(option: str, path, suffix: str, *, force: bool) -> None:
+    """An error unless ``path`` (None: not asked for) ends in ``suffix`` and is new, or ``force`` is set."""
+    if path is None:
+        return
+    if path.suffix.lower() != suffix:
+        raise ValueError(f"{option} {path}: give a path ending in {suffix}")
+    if path.is_dir():
+        raise ValueError(f"{option} {path} is a folder: give a file path ending in {suffix}")
+    if path.exists() and not force:
+        raise ValueError(f"{option} {path} exists: pass --force to replace it, or give another path")
+
+
 def make_env(case: int, reward_closer: float, max_cycles: int, observation: str, render_mode: str | None = None):
     """The AEC env of one of the report's cases with a run's env options."""
     from warehouse_env import env, paper_case

@@ -3,7 +3,7 @@
 Prints the optimum (proven, or labelled as not proven when the node budget
 runs out), each robot's return, the sum-of-shortest-paths bound and the
 prioritised plan beside it, the env's replay of the plan, and the plan itself:
-an ASCII grid per cycle, or an animated GIF with --gif.
+an ASCII grid per cycle, an animated GIF with --gif, or an HTML replay with --html.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import dataclasses
 import time
 from pathlib import Path
 
-from trainers.commands.helpers import plural
+from trainers.commands.helpers import check_new_file, plural
 from warehouse_env import WarehouseConfig, paper_case
 from warehouse_env.config import FINISHED_MODES
 from warehouse_env.core import ACTION_NAMES
@@ -45,6 +45,9 @@ def register(subparsers) -> None:
         help="node budget of the exact search (default: warehouse_env.planning.DEFAULT_MAX_NODES)",
     )
     parser.add_argument("--gif", type=Path, metavar="PATH", help="write the plan as an animated GIF (needs Pillow)")
+    parser.add_argument("--html", type=Path, metavar="PATH",
+                        help="write the plan as one self-contained HTML page: play, pause, step, scrub")
+    parser.add_argument("--force", action="store_true", help="replace the --gif or --html file if it exists")
     parser.add_argument("--no-frames", action="store_true", help="do not print the ASCII grid of every cycle")
     parser.set_defaults(func=run)
 
@@ -97,6 +100,8 @@ def describe(plan: Plan) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Plan the map the arguments name, replay the plan through the env, and print both."""
+    for option, path, suffix in (("--gif", args.gif, ".gif"), ("--html", args.html, ".html")):
+        check_new_file(option, path, suffix, force=args.force)
     config, name = load_config(args)
     config = dataclasses.replace(config, render_mode=None)
     print(
@@ -138,9 +143,8 @@ def run(args: argparse.Namespace) -> int:
         moves = [""] + [", ".join(f"{agent} {ACTION_NAMES[a]}" for agent, a in cycle) for cycle in by_cycle(plan)]
         for cycle, (frame, moved) in enumerate(zip(metrics["frames"], moves)):
             print(f"cycle {cycle}{': ' + moved if moved else ' (start)'}\n{frame}")
-    if args.gif is not None:
-        write_gif(config, plan, args.gif)
-        print(f"wrote {args.gif}")
+    if args.gif is not None or args.html is not None:
+        write_replays(config, plan, args)
     return 0
 
 
@@ -155,11 +159,17 @@ def by_cycle(plan: Plan) -> list[list[tuple[str, int]]]:
     return cycles
 
 
-def write_gif(config: WarehouseConfig, plan: Plan, path: Path) -> None:
-    """The plan played through the env as an animated GIF, one frame per cycle (Pillow, imported then)."""
+def write_replays(config: WarehouseConfig, plan: Plan, args: argparse.Namespace) -> None:
+    """The plan played through the env, one frame per cycle: as an animated GIF and/or an HTML replay."""
     from trainers.commands.animation import episode_frames, write_episode_gif
+    from trainers.commands.replay_html import write_episode_html
 
     actions = iter(plan.actions)
     records = episode_frames(WarehouseEnv(config, render_mode="rgb_array"), lambda agent, obs: next(actions),
                              seed=None)
-    write_episode_gif(records, path, list(config.agents))
+    if args.gif is not None:
+        write_episode_gif(records, args.gif, list(config.agents))
+        print(f"wrote {args.gif}")
+    if args.html is not None:
+        write_episode_html(records, args.html, config=config, title=f"plan: {plan.total_return:.2f} ({describe(plan)})")
+        print(f"wrote {args.html}")
