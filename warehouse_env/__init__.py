@@ -13,6 +13,7 @@ import pettingzoo
 from warehouse_env import layouts
 from warehouse_env.config import WarehouseConfig, paper_case
 from warehouse_env.env import WarehouseEnv, WarehouseParallelEnv
+from warehouse_env.vector import vector_env
 
 __version__ = "0.1.0"
 __all__ = [
@@ -25,6 +26,7 @@ __all__ = [
     "paper_case",
     "parallel_env",
     "raw_env",
+    "vector_env",
 ]
 
 

@@ -1,0 +1,257 @@
+"""The batch simulator against the envs: identical trajectories, clear errors, the docs' example.
+
+Random episodes over a grid of configs (every observation mode, flatten and
+the mask in the observation, park and remove, fixed_agents, action_mask,
+random_maps, reward_closer, non-square maps, 64 robots) are played through
+``vector_env`` and, side by side, through one ``parallel_env`` (for ``step``)
+or one AEC ``env`` (for ``step_turn``) per warehouse; observations, rewards,
+flags, positions, infos and episode summaries must be identical.
+
+The test plays a few hundred episodes; ``python tests/test_vector_env.py
+--episodes 5000`` plays more (per config and batch size) through the same checks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import warehouse_env
+from warehouse_env import WarehouseConfig, paper_case
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "vector_env.md"
+
+CONFIGS = {
+    "paper-case5": paper_case(5, max_cycles=25),
+    "channels-remove-closer-3x5": WarehouseConfig.from_ascii(
+        "A . # . a\n. B . . .\n. . b . #", observation="channels", finished="remove", reward_closer=0.5,
+        max_cycles=30,
+    ),
+    "local1-fixed-mask-random-4x7": WarehouseConfig.random(
+        4, 7, 3, 0.2, seed=1, observation="local", view_radius=1, fixed_agents=True, action_mask=True,
+        random_maps=0.2, max_cycles=30,
+    ),
+    "local3-flat-masked-remove-random-closer-5x3": WarehouseConfig.random(
+        5, 3, 2, 0.1, seed=2, observation="local", view_radius=3, flatten=True, mask_in_observation=True,
+        finished="remove", fixed_agents=True, random_maps=0.1, reward_closer=1.0, max_cycles=25,
+    ),
+    "channels-masked-fixed-2x6": WarehouseConfig.from_ascii(
+        "A B . . . .\n. . c b a C", observation="channels", mask_in_observation=True, fixed_agents=True,
+        max_cycles=30,
+    ),
+    "paper-flat-64-robots-random-12x16": WarehouseConfig.random(
+        12, 16, 64, 0.1, seed=3, flatten=True, action_mask=True, random_maps=0.1, max_cycles=6,
+    ),
+}
+
+
+def assert_same(got, expected, what: str) -> None:
+    """Equal values and dtypes (dict observations key by key)."""
+    if isinstance(expected, dict):
+        assert set(got) == set(expected), what
+        for key in expected:
+            assert_same(got[key], expected[key], f"{what}[{key}]")
+        return
+    expected = np.asarray(expected)
+    assert got.dtype == expected.dtype, f"{what}: dtype {got.dtype} != {expected.dtype}"
+    assert np.array_equal(got, expected), f"{what}: {got} != {expected}"
+
+
+def row(observations, k: int):
+    """Warehouse ``k``'s entry of a (possibly dict) batched observation."""
+    return {key: value[k] for key, value in observations.items()} if isinstance(observations, dict) else observations[k]
+
+
+def stacked(env) -> object:
+    """Every robot's observation of ``env`` stacked in robot order (a dict of stacks for dict observations)."""
+    observations = [env.observe(a) for a in env.possible_agents]
+    if isinstance(observations[0], dict):
+        return {key: np.stack([o[key] for o in observations]) for key in observations[0]}
+    return np.stack(observations)
+
+
+def check_live(vec, infos, k: int, env, step_infos: dict) -> None:
+    """Warehouse ``k`` mid-episode: positions, the listed robots' infos, the summary."""
+    assert_same(infos["position"][k], np.array(env.world.positions, dtype=np.int64), f"positions of {k}")
+    for a, info in step_infos.items():
+        i = env.possible_agents.index(a)
+        for key, value in info.items():
+            assert_same(infos[key][k, i], np.asarray(value, dtype=infos[key].dtype), f"info {key} of {a} in {k}")
+    assert vec.episode_summary(k) == env.episode_summary()
+
+
+def check_final(infos, k: int, env) -> None:
+    """Warehouse ``k`` just ended: the final observations and the episode summary."""
+    assert infos["episode_end"][k]
+    final = infos["final_observation"][k]
+    if "final_action_mask" in infos:
+        final = {"observation": final, "action_mask": infos["final_action_mask"][k]}
+    assert_same(final, stacked(env), f"final observations of {k}")
+    summary = env.episode_summary()
+    agents = env.possible_agents
+    for key, name in (("returns", "return"), ("moves", "moves"), ("collisions", "collisions"),
+                      ("delivered", "delivered")):
+        assert infos[f"final_{name}"][k].tolist() == [summary[key][a] for a in agents], key
+    for key in ("success", "cycles", "makespan", "sum_of_costs"):
+        value = summary[key]
+        assert infos[f"final_{key}"][k] == (-1 if value is None else value), key
+
+
+def play_parallel(config, num_envs: int, seed: int, episodes: int) -> int:
+    """Play until ``episodes`` episodes have ended in all; return how many did."""
+    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed)
+    envs = [warehouse_env.parallel_env(config) for _ in range(num_envs)]
+    observations, infos = vec.reset()
+    for k, env in enumerate(envs):
+        _, step_infos = env.reset(seed=seed + k)
+        assert_same(row(observations, k), stacked(env), f"first observations of {k}")
+        check_live(vec, infos, k, env, step_infos)
+    rng = np.random.default_rng(seed)
+    ended = 0
+    while ended < episodes:
+        actions = rng.integers(0, 4, (num_envs, config.n_robots))
+        observations, rewards, terminations, truncations, infos = vec.step(actions)
+        for k, env in enumerate(envs):
+            agents = list(env.agents)
+            assert infos["active"][k].tolist() == [a in agents for a in env.possible_agents]
+            _, rew, term, trunc, step_infos = env.step({a: int(actions[k, env.possible_agents.index(a)])
+                                                        for a in agents})
+            for got, expected in ((rewards, rew), (terminations, term), (truncations, trunc)):
+                assert got[k].tolist() == [expected.get(a, got.dtype.type(0)) for a in env.possible_agents]
+            if env.agents:
+                assert not infos["episode_end"][k]
+                check_live(vec, infos, k, env, step_infos)
+            else:
+                check_final(infos, k, env)
+                ended += 1
+                _, step_infos = env.reset()
+            assert_same(row(observations, k), stacked(env), f"observations of {k}")
+    return ended
+
+
+def play_turns(config, num_envs: int, seed: int, episodes: int) -> int:
+    """Turn by turn against one AEC env per warehouse; return how many episodes ended."""
+    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed)
+    envs = [warehouse_env.env(config) for _ in range(num_envs)]
+    vec.reset()
+    for k, env in enumerate(envs):
+        env.reset(seed=seed + k)
+    rng = np.random.default_rng(seed)
+    ended = 0
+    while ended < episodes:
+        actions = rng.integers(0, 4, num_envs)
+        expected = []
+        for k, env in enumerate(envs):
+            assert vec._state.turn[k] == env.possible_agents.index(env.agent_selection)
+            env.step(int(actions[k]))
+            expected.append((dict(env.rewards), dict(env.terminations), dict(env.truncations), dict(env.infos)))
+            while env.agents and (env.terminations[env.agent_selection] or env.truncations[env.agent_selection]):
+                env.step(None)
+        observations, rewards, terminations, truncations, infos = vec.step_turn(actions)
+        for k, (env, (rew, term, trunc, step_infos)) in enumerate(zip(envs, expected)):
+            for got, want in ((rewards, rew), (terminations, term), (truncations, trunc)):
+                assert got[k].tolist() == [want.get(a, got.dtype.type(0)) for a in env.possible_agents]
+            if env.agents:
+                check_live(vec, infos, k, env, step_infos)
+            else:
+                check_final(infos, k, env)
+                ended += 1
+                env.reset()
+            assert infos["agent"][k] == env.possible_agents.index(env.agent_selection)
+            assert_same(row(observations, k), env.observe(env.agent_selection), f"turn observation of {k}")
+    return ended
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+@pytest.mark.parametrize(
+    ("play", "num_envs", "episodes"),
+    [(play_parallel, 1, 40), (play_parallel, 37, 40), (play_turns, 1, 12), (play_turns, 5, 12)],
+    ids=["step-K1", "step-K37", "step_turn-K1", "step_turn-K5"],
+)
+def test_the_simulator_follows_the_envs(name, play, num_envs, episodes):
+    """``step`` against parallel envs, ``step_turn`` against AEC envs (64 robots: fewer, longer episodes)."""
+    config = CONFIGS[name]
+    episodes = max(1, episodes // 13) if config.n_robots > 8 else episodes
+    assert play(config, num_envs, seed=11, episodes=episodes) >= episodes
+
+
+def test_reset_seed_reproduces_the_maps_and_none_goes_on():
+    vec = warehouse_env.vector_env(CONFIGS["local1-fixed-mask-random-4x7"], num_envs=4, seed=3)
+    first = vec.reset()[0].copy()
+    assert not np.array_equal(first[0], first[1]), "warehouses must draw different maps"
+    assert not np.array_equal(vec.reset()[0], first), "reset() without a seed must go on with the generators"
+    assert np.array_equal(vec.reset(seed=3)[0], first)
+
+
+def test_step_and_step_turn_mix_only_at_cycle_boundaries():
+    vec = warehouse_env.vector_env(paper_case(3), num_envs=2, seed=0)
+    vec.reset()
+    vec.step_turn(np.zeros(2, dtype=np.int64))
+    with pytest.raises(RuntimeError, match="finish it with step_turn"):
+        vec.step(np.zeros((2, 2), dtype=np.int64))
+    vec.step_turn(np.zeros(2, dtype=np.int64))
+    vec.step(np.zeros((2, 2), dtype=np.int64))
+
+
+@pytest.mark.parametrize(
+    ("actions", "error", "match"),
+    [
+        (np.zeros((3, 4)), TypeError, "must be ints 0..3"),
+        (np.zeros((3, 3), dtype=np.int64), ValueError, r"shape \(3, 4\)"),
+        (np.full((3, 4), 4), ValueError, r"got 4 at index \(0, 0\)"),
+        (np.array([[0, 0, 0, 0], [0, -1, 0, 0], [0, 0, 0, 0]]), ValueError, r"got -1 at index \(1, 1\)"),
+    ],
+)
+def test_bad_actions_fail_before_anything_changes(actions, error, match):
+    vec = warehouse_env.vector_env(num_envs=3, seed=0)
+    vec.reset()
+    before = vec._state.positions.copy()
+    with pytest.raises(error, match=match):
+        vec.step(actions)
+    assert np.array_equal(vec._state.positions, before) and not vec._state.moves.any()
+
+
+def test_bad_arguments_and_calls_say_what_to_do():
+    with pytest.raises(ValueError, match="num_envs must be an int >= 1"):
+        warehouse_env.vector_env(num_envs=0)
+    with pytest.raises(ValueError, match="seed must be None or an int >= 0"):
+        warehouse_env.vector_env(num_envs=1, seed=-1)
+    with pytest.raises(ValueError, match="does not render"):
+        warehouse_env.vector_env(num_envs=1, render_mode="ansi")
+    with pytest.raises(TypeError, match="unknown warehouse option"):
+        warehouse_env.vector_env(num_envs=1, rows_=3)
+    vec = warehouse_env.vector_env(num_envs=1)
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before step_turn"):
+        vec.step_turn(np.zeros(1, dtype=np.int64))
+    vec.reset()
+    with pytest.raises(ValueError, match=r"shape \(1,\)"):
+        vec.step_turn(np.zeros((1, 4), dtype=np.int64))
+
+
+def test_bytes_per_warehouse_grow_with_the_batch_not_per_warehouse():
+    small = warehouse_env.vector_env(num_envs=2).nbytes_per_env
+    assert small == warehouse_env.vector_env(num_envs=64).nbytes_per_env
+    assert 4 * 100 < small < 20_000  # four robots' 10 x 10 int8 observations, three times, and the state
+
+
+def test_docs_example_runs():
+    blocks = re.findall(r"```python\n(.*?)```", DOCS.read_text(), flags=re.S)
+    assert blocks, "docs/vector_env.md must hold a python example"
+    for block in blocks:
+        exec(compile(block, str(DOCS), "exec"), {})
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=1000, help="episodes per config and batch size")
+    args = parser.parse_args()
+    total = 0
+    for config_name, cfg in CONFIGS.items():
+        for k_envs in (1, 37):
+            total += play_parallel(cfg, k_envs, seed=k_envs, episodes=args.episodes)
+        total += play_turns(cfg, 1, seed=0, episodes=args.episodes)
+        print(f"{config_name}: identical so far ({total} episodes in all)", flush=True)

@@ -1,0 +1,25 @@
+"""The batch-first core: the warehouse rules over a leading axis of K warehouses, in plain numpy.
+
+:mod:`~warehouse_env.batch.rules` holds the state and the moves, cycles and
+resets; :mod:`~warehouse_env.batch.observe` the observation modes and the
+action mask. :func:`warehouse_env.vector_env` is the public API over them.
+"""
+
+from warehouse_env.batch.observe import action_masks, encode, observation_shape
+from warehouse_env.batch.rules import (
+    Rules,
+    State,
+    close_cycle,
+    move,
+    new_state,
+    next_turn,
+    play_cycle,
+    reset,
+    row_col,
+    rules_of,
+)
+
+__all__ = [
+    "Rules", "State", "action_masks", "close_cycle", "encode", "move", "new_state", "next_turn",
+    "observation_shape", "play_cycle", "reset", "row_col", "rules_of",
+]

@@ -1,0 +1,249 @@
+"""The rules of K warehouses at once: plain data and functions over a leading batch axis.
+
+No PettingZoo, no torch: numpy arrays and functions that update them in place.
+The rules are those of :class:`warehouse_env.core.Warehouse` and of the
+envs' cycle (``warehouse_env.env``), applied to every warehouse of a batch:
+
+* :class:`Rules` (frozen) holds what the config fixes: grid size, rewards,
+  options. :class:`State` holds the arrays, each with a leading axis K: the
+  maps (per warehouse, since ``random_maps`` draws one per episode) and the
+  episode (positions, done, counters, cycle, whose turn it is).
+* :func:`reset` starts new episodes in some warehouses, :func:`move` applies
+  one robot's move in some warehouses, :func:`close_cycle` ends a cycle
+  (end-of-cycle flags, truncation at ``max_cycles``, ``fixed_agents``),
+  :func:`play_cycle` plays a whole cycle in turn order, :func:`next_turn`
+  finds whose turn comes next.
+
+Cells are indices into a flat grid padded by an obstacle border ``pad`` wide
+(at least 1), so a move off the grid is blocked by one lookup: the padded cell
+of ``(row, col)`` is ``(row + pad) * width + col + pad``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from warehouse_env.config import WarehouseConfig
+from warehouse_env.core import DELTAS, EMPTY, OBSTACLE, ROBOT, shortest_distances
+from warehouse_env.layouts import random_map
+
+
+@dataclass(frozen=True)
+class Rules:
+    """What a config fixes for every warehouse of a batch (all derived from a ``WarehouseConfig``)."""
+
+    config: WarehouseConfig
+    rows: int
+    cols: int
+    n_robots: int
+    pad: int
+    """Width of the obstacle border: ``view_radius`` for ``"local"``, else 1."""
+    width: int
+    """Padded columns, ``cols + 2 * pad``."""
+    deltas: np.ndarray
+    """intp ``(4,)``: the flat padded offset of each action."""
+    rewards: np.ndarray
+    """float64 ``(3,)``: reward of a blocked move, a move, a delivery (indexed by ``free + delivered``)."""
+
+    @property
+    def padded_cells(self) -> int:
+        """Cells of the padded grid."""
+        return (self.rows + 2 * self.pad) * self.width
+
+
+def rules_of(config: WarehouseConfig) -> Rules:
+    """The :class:`Rules` of ``config``."""
+    pad = config.view_radius if config.observation == "local" else 1
+    width = config.cols + 2 * pad
+    return Rules(
+        config=config, rows=config.rows, cols=config.cols, n_robots=config.n_robots, pad=pad, width=width,
+        deltas=np.array([dr * width + dc for dr, dc in DELTAS], dtype=np.intp),
+        rewards=np.array([config.reward_blocked, config.reward_move, config.reward_delivered]),
+    )
+
+
+@dataclass
+class State:
+    """The arrays of K warehouses (K = ``len(cycle)``); N robots each; cells are padded flat indices.
+
+    Map (rewritten by :func:`reset` where ``random_maps`` draws maps):
+    ``walls`` bool ``(K, cells)`` obstacles and border; ``spawns``, ``goals``
+    intp ``(K, N)``; ``distances`` int32 ``(K, N, cells)`` shortest-path moves
+    to each robot's goal (None unless ``reward_closer``).
+
+    Episode: ``grid`` int8 ``(K, cells)`` EMPTY / ROBOT / OBSTACLE (robots on
+    the grid; a removed robot is not); ``positions`` intp ``(K, N)``; ``done``
+    bool (delivered); ``acting`` bool (in the env's ``agents``: its episode
+    has not ended); ``moves``, ``collisions`` int64, ``returns`` float64,
+    ``delivered_cycle`` int64 (cycle of delivery, 0 before), all ``(K, N)``;
+    ``cycle``, ``turn`` (the robot to move next) int64 ``(K,)``; ``arrived``
+    bool ``(K,)`` (a robot delivered in the current cycle).
+    """
+
+    walls: np.ndarray
+    spawns: np.ndarray
+    goals: np.ndarray
+    distances: np.ndarray | None
+    grid: np.ndarray
+    positions: np.ndarray
+    done: np.ndarray
+    acting: np.ndarray
+    moves: np.ndarray
+    collisions: np.ndarray
+    returns: np.ndarray
+    delivered_cycle: np.ndarray
+    cycle: np.ndarray
+    turn: np.ndarray
+    arrived: np.ndarray
+
+
+def new_state(rules: Rules, num_envs: int) -> State:
+    """A state of ``num_envs`` warehouses on the config's map, before any :func:`reset`."""
+    k, n, cells = num_envs, rules.n_robots, rules.padded_cells
+    config = rules.config
+    state = State(
+        walls=np.empty((k, cells), dtype=bool), spawns=np.empty((k, n), dtype=np.intp),
+        goals=np.empty((k, n), dtype=np.intp),
+        distances=np.empty((k, n, cells), dtype=np.int32) if config.reward_closer else None,
+        grid=np.empty((k, cells), dtype=np.int8), positions=np.empty((k, n), dtype=np.intp),
+        done=np.zeros((k, n), dtype=bool), acting=np.zeros((k, n), dtype=bool),
+        moves=np.zeros((k, n), dtype=np.int64), collisions=np.zeros((k, n), dtype=np.int64),
+        returns=np.zeros((k, n)), delivered_cycle=np.zeros((k, n), dtype=np.int64),
+        cycle=np.zeros(k, dtype=np.int64), turn=np.zeros(k, dtype=np.int64), arrived=np.zeros(k, dtype=bool),
+    )
+    _load_map(rules, state, np.arange(k), config.obstacle_mask(), config.spawns, config.goals)
+    return state
+
+
+def padded_cell(rules: Rules, row, col):
+    """The padded flat index of ``(row, col)`` (ints or arrays)."""
+    return (np.asarray(row) + rules.pad) * rules.width + np.asarray(col) + rules.pad
+
+
+def row_col(rules: Rules, cells: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """int ``(*cells.shape, 2)``: the ``(row, col)`` of padded flat indices (written into ``out`` if given)."""
+    out = np.empty((*cells.shape, 2), dtype=np.intp) if out is None else out
+    np.divmod(cells, rules.width, out=(out[..., 0], out[..., 1]))
+    out -= rules.pad
+    return out
+
+
+def _load_map(rules: Rules, state: State, ks: np.ndarray, obstacles: np.ndarray, spawns, goals) -> None:
+    """Write one map (bool ``(rows, cols)`` obstacles, spawns, goals) into warehouses ``ks``."""
+    p = rules.pad
+    walls = np.ones((rules.rows + 2 * p, rules.width), dtype=bool)
+    walls[p : p + rules.rows, p : p + rules.cols] = obstacles
+    state.walls[ks] = walls.ravel()
+    state.spawns[ks] = [padded_cell(rules, r, c) for r, c in spawns]
+    state.goals[ks] = [padded_cell(rules, r, c) for r, c in goals]
+    if state.distances is not None:
+        for i, goal in enumerate(goals):
+            dist = np.full(walls.shape, -1, dtype=np.int32)
+            dist[p : p + rules.rows, p : p + rules.cols] = shortest_distances(obstacles, goal)
+            state.distances[ks, i] = dist.ravel()
+
+
+def reset(rules: Rules, state: State, ks: np.ndarray, rngs: list | None) -> None:
+    """Start a new episode in warehouses ``ks``: every robot on its spawn, counters zeroed.
+
+    With ``random_maps``, warehouse k first draws a new map from ``rngs[k]``
+    exactly as the envs do (:func:`warehouse_env.layouts.random_map` on the
+    env's generator), so the draws match a parallel env using that generator.
+    """
+    config = rules.config
+    if config.random_maps is not None:
+        for k in ks.tolist():
+            drawn = random_map(config.rows, config.cols, config.n_robots, config.random_maps, rngs[k])
+            obstacles = np.zeros((config.rows, config.cols), dtype=bool)
+            obstacles[tuple(np.array(drawn.obstacles, dtype=np.intp).reshape(-1, 2).T)] = True
+            _load_map(rules, state, np.array([k]), obstacles, drawn.spawns, drawn.goals)
+    grid = np.where(state.walls[ks], OBSTACLE, EMPTY).astype(np.int8)
+    spawns = state.spawns[ks]
+    np.put_along_axis(grid, spawns, ROBOT, axis=1)
+    state.grid[ks] = grid
+    state.positions[ks] = spawns
+    state.acting[ks] = True
+    for counter in (state.done, state.moves, state.collisions, state.returns, state.delivered_cycle,
+                    state.cycle, state.turn, state.arrived):
+        counter[ks] = 0
+
+
+def move(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, actions: np.ndarray) -> np.ndarray:
+    """Robot ``robots[j]`` of warehouse ``ks[j]`` takes ``actions[j]``; return the float64 rewards.
+
+    The core's move, batched: a move off the grid or into an obstacle or a
+    robot is blocked (the robot stays, a collision is counted, reward
+    ``reward_blocked``); a move onto the robot's goal delivers (done; the
+    robot stays on the cell unless ``finished="remove"``); the shaping term
+    ``reward_closer * (d_before - d_after)`` is added to unblocked moves.
+    ``ks`` must not repeat; the robots must be acting and not done (so on the
+    grid); the caller checks the actions.
+    """
+    n, cells = state.positions.shape[1], state.grid.shape[1]
+    robot = ks * n + robots
+    positions, grid = state.positions.reshape(-1), state.grid.reshape(-1)
+    here = positions[robot]
+    there = here + rules.deltas[actions]
+    base = ks * cells
+    free = grid[base + there] == EMPTY
+    delivered = free & (there == state.goals.reshape(-1)[robot])
+    rewards = rules.rewards[free.view(np.int8) + delivered]
+    target = np.where(free, there, here)
+    grid[base + here] = EMPTY
+    grid[base + target] = np.where(delivered, EMPTY, ROBOT) if rules.config.finished == "remove" else ROBOT
+    positions[robot] = target
+    if state.distances is not None:
+        dist = state.distances.reshape(-1)
+        rewards += np.where(free, rules.config.reward_closer * (dist[robot * cells + here] - dist[robot * cells + target]), 0.0)
+    state.moves.reshape(-1)[robot] += 1
+    state.collisions.reshape(-1)[robot] += ~free
+    state.done.reshape(-1)[robot] = delivered
+    state.delivered_cycle.reshape(-1)[robot] = delivered * (state.cycle[ks] + 1)
+    state.arrived[ks] |= delivered
+    state.returns.reshape(-1)[robot] += rewards
+    return rewards
+
+
+def play_cycle(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndarray) -> np.ndarray:
+    """One whole cycle in every warehouse: each acting robot moves once, in turn order; then :func:`close_cycle`.
+
+    ``actions`` int ``(K, N)`` (entries of robots that do not move are
+    ignored); each move's reward is written into ``rewards`` float64
+    ``(K, N)``, 0 for robots that do not move (not acting, or done and kept
+    with ``fixed_agents``). Returns the robots whose episode ends.
+    """
+    rewards[:] = 0.0
+    for i in range(rules.n_robots):
+        ks = np.flatnonzero(state.acting[:, i] & ~state.done[:, i])
+        if ks.size:
+            rewards[ks, i] = move(rules, state, ks, np.full(ks.size, i), actions[ks, i])
+    return close_cycle(rules, state, np.arange(state.cycle.size))
+
+
+def close_cycle(rules: Rules, state: State, ks: np.ndarray) -> np.ndarray:
+    """End the current cycle in warehouses ``ks``; return bool ``(len(ks), N)``, the robots whose episode ends.
+
+    The cycle count goes up; a robot that delivered during the cycle ends now
+    (with ``fixed_agents``, robots end only together, when all have
+    delivered); after ``max_cycles`` cycles every acting robot ends. An
+    ending robot is terminated if done, else truncated; it stops acting.
+    """
+    state.cycle[ks] += 1
+    truncate = (state.cycle[ks] >= rules.config.max_cycles)[:, None]
+    acting, done = state.acting[ks], state.done[ks]
+    if rules.config.fixed_agents:
+        ending = acting & (truncate | done.all(axis=1, keepdims=True))
+    else:
+        ending = acting & (truncate | done)
+    state.acting[ks] = acting & ~ending
+    state.arrived[ks] = False
+    return ending
+
+
+def next_turn(state: State, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The next acting robot after ``turn`` in warehouses ``ks``: ``(robot, found)``, robot 0 where none."""
+    n = state.acting.shape[1]
+    later = state.acting[ks] & (np.arange(n) > state.turn[ks, None])
+    return later.argmax(axis=1), later.any(axis=1)
