@@ -48,6 +48,20 @@ def _os_error(err: OSError) -> str:
     return f"{err.filename}: {err.strerror or err}"
 
 
+EXTRAS = {"torch": "train", "tqdm": "train", "matplotlib": "train", "PIL": "train", "stable_baselines3": "sb3",
+          "sb3_contrib": "sb3", "pygame": "render", "tensorboard": "train"}
+"""The extra of this package that installs each optional module."""
+
+
+def _missing_extra(err: ModuleNotFoundError) -> str:
+    """A missing optional module as the one line that says which extra to install."""
+    top = (err.name or "").split(".")[0]
+    if top not in EXTRAS:
+        return str(err)
+    return (f"this needs the {top} package, which the {EXTRAS[top]!r} extra installs: "
+            f"pip install \"warehouse-env[{EXTRAS[top]}]\"")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; a mistake in its input is one ``warehouse-rl COMMAND: error: ...`` line and exit 2."""
     args = build_parser().parse_args(argv)
@@ -55,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
         code = int(args.func(args) or 0)
         sys.stdout.flush()  # here, so that a closed pipe (``| head``) is caught below, not at exit
         return code
+    except ModuleNotFoundError as err:
+        message = _missing_extra(err)
     except (ValueError, TypeError) as err:
         message = str(err)
     except OSError as err:

@@ -135,3 +135,12 @@ def write_log(path: str | Path, rows: Iterable[dict]) -> None:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
+
+
+def require(*modules: str) -> None:
+    """A ``ModuleNotFoundError`` naming the first of ``modules`` that is not installed, before any work."""
+    import importlib.util
+
+    for name in modules:
+        if importlib.util.find_spec(name) is None:
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)

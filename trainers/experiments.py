@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from trainers.analysis import episodes_to_reach, last_window_means
-from trainers.common import read_log
+from trainers.common import read_log, require
 from trainers.files import write_text
 from trainers.runs import (
     DEFAULT_CHECKPOINT_EVERY,
@@ -190,6 +190,7 @@ def claim_folders(specs: Sequence[RunSpec], *, root: Path, outputs: Sequence[str
     a run folder that holds a run of other settings is refused. With
     ``force`` those files are deleted (nothing else is).
     """
+    require("tqdm")  # run_all's progress bar: fail before --force deletes anything
     found = [p for name in outputs for p in root.glob(name) if p.is_file()] if root.is_dir() else []
     for spec in specs:
         found += refuse_existing(Path(spec.out), RUN_FILES, force=True, resume=None)

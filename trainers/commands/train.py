@@ -22,6 +22,7 @@ import typing
 from pathlib import Path
 
 from trainers.commands.helpers import make_env, optimum, summary
+from trainers.common import require
 from trainers.runs import DEFAULT_CHECKPOINT_EVERY
 
 CONFIG_FILE = "config.json"
@@ -132,6 +133,7 @@ def train(args: argparse.Namespace) -> int:
         train_to,
     )
 
+    require("tqdm")  # the progress bar of every learner: before anything is written
     if args.episodes is not None:
         check_int("--episodes", args.episodes, minimum=0)
     check_int("--checkpoint-every", args.checkpoint_every, minimum=0)
