@@ -42,3 +42,19 @@ def test_plan_speaks_in_plurals_and_stops_quietly_when_the_pipe_closes():
     reader.stdout.close()  # the reader goes away before the command writes (as ``| head`` does)
     _, err = reader.communicate(timeout=120)
     assert reader.returncode == 0 and err == b"", err.decode()
+
+
+def test_help_reads_without_markup_and_says_its_numbers():
+    for command in ("train", "evaluate", "reproduce", "sweep", "plan"):
+        text = run(command, "--help").stdout
+        assert "``" not in text and ":class:" not in text and ":func:" not in text, command
+    train = run("train", "--help").stdout
+    assert "default_episodes" not in train and "ppo-shared: 1500" in " ".join(train.split())
+    assert "{1,2,3,4,5}" in run("sweep", "--help").stdout
+
+
+def test_the_summary_says_the_window_it_used(tmp_path):
+    result = run("train", "--case", "1", "--algo", "q", "--episodes", "3", "--max-cycles", "20", "--quiet",
+                 "--out", str(tmp_path / "run"))
+    assert result.returncode == 0, result.stderr
+    assert "means over the last 3 episodes" in result.stdout

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 
 from trainers.runs import Stopped
@@ -20,8 +21,28 @@ COMMAND_MODULES = (
 """Modules (under ``trainers.commands``) that register a sub-command, in help order."""
 
 
+def plain(text: str) -> str:
+    """Docstring text without its reStructuredText markup: ````x```` and ``:class:`x``` become ``x``."""
+    text = re.sub(r":(?:class|func|meth|data|mod|attr):`~?([^`]+)`", r"\1", text)
+    return re.sub(r"``([^`]+)``", r"\1", text)
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Help with descriptions as written (paragraphs kept) and without reStructuredText markup."""
+
+    def _format_text(self, text: str) -> str:
+        return super()._format_text(plain(text))
+
+    def _expand_help(self, action) -> str:
+        return plain(super()._expand_help(action))
+
+
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose mistakes are one line: ``warehouse-rl train: error: ...`` (exit 2)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs["formatter_class"] = _Formatter
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")

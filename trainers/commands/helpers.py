@@ -45,6 +45,7 @@ def summary(rows: list[dict], window: int, best: dict[str, float]) -> str:
 
     agents = list(dict.fromkeys(r["agent"] for r in rows))
     last = max(r["episode"] for r in rows) if rows else -1
+    window = max(1, min(window, last + 1))  # say the window used: a short run has fewer episodes
     lines = [f"means over the last {window} episodes (return, of optimum, moves, collisions, delivered):"]
     for agent in agents:
         mine = [r for r in rows if r["agent"] == agent and r["episode"] > last - window]

@@ -30,7 +30,7 @@ from trainers.presets import learner_config, preset_observation
 from warehouse_env.config import paper_case
 
 GOAL_FRACTION = 8.1 / 8.3
-"""The issue's goal: a mean reward per agent of at least 8.1 where the optimum is 8.3."""
+"""The goal drawn in the plot: a mean reward per agent of at least 8.1 where the optimum is 8.3."""
 
 
 def _parse_value(field: str, text: str, default):
@@ -154,8 +154,6 @@ def plot_sweep(rows: list[dict], path: Path, *, title: str, optimum: float) -> P
 
 def sweep(args: argparse.Namespace) -> int:
     """Run the grid, then write the table, CSV and plot."""
-    if args.case not in range(1, 6):
-        raise ValueError(f"unknown case {args.case}: the report has cases 1, 2, 3, 4 and 5")
     check_run_options(args)
     base = learner_config(args.preset, args.algo)
     grid = parse_grid(args.grid, base)
@@ -224,7 +222,8 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--algo", choices=("q", "dqn"), required=True, help="the trainer to tune")
-    parser.add_argument("--case", type=int, default=5, help="the report's case 1..5 (default: %(default)s)")
+    parser.add_argument("--case", type=int, choices=(1, 2, 3, 4, 5), default=5,
+                        help="the report's case (Table III) (default: %(default)s)")
     parser.add_argument("--grid", nargs="+", required=True, metavar="FIELD=V1,V2",
                         help="config fields and the values to try, e.g. alpha=0.001,0.01 gamma=0.9,0.99")
     add_run_options(parser, seeds=3, out="results/sweep")
