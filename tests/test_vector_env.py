@@ -5,7 +5,9 @@ the mask in the observation, park and remove, fixed_agents, action_mask,
 random_maps, reward_closer, non-square maps, 64 robots) are played through
 ``vector_env`` and, side by side, through one ``parallel_env`` (for ``step``)
 or one AEC ``env`` (for ``step_turn``) per warehouse; observations, rewards,
-flags, positions, infos and episode summaries must be identical.
+flags, positions, infos and episode summaries must be identical. Each backend
+(numpy, and numba where installed) goes through the same checks, and the two
+are compared with each other on bigger batches.
 
 The test plays a few hundred episodes; ``python tests/test_vector_env.py
 --episodes 5000`` plays more (per config and batch size) through the same checks.
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import re
+from importlib.util import find_spec
 from pathlib import Path
 
 import numpy as np
@@ -22,8 +25,12 @@ import pytest
 
 import warehouse_env
 from warehouse_env import WarehouseConfig, paper_case
+from warehouse_env.batch import rules as batch_rules
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "vector_env.md"
+NUMBA = find_spec("numba") is not None
+needs_numba = pytest.mark.skipif(not NUMBA, reason="numba not installed: pip install 'warehouse-env[fast]'")
+BACKENDS = ["numpy", pytest.param("numba", marks=needs_numba)]
 
 CONFIGS = {
     "paper-case5": paper_case(5, max_cycles=25),
@@ -101,9 +108,9 @@ def check_final(infos, k: int, env) -> None:
         assert infos[f"final_{key}"][k] == (-1 if value is None else value), key
 
 
-def play_parallel(config, num_envs: int, seed: int, episodes: int) -> int:
+def play_parallel(config, num_envs: int, seed: int, episodes: int, backend: str | None = None) -> int:
     """Play until ``episodes`` episodes have ended in all; return how many did."""
-    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed)
+    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed, backend=backend)
     envs = [warehouse_env.parallel_env(config) for _ in range(num_envs)]
     observations, infos = vec.reset()
     for k, env in enumerate(envs):
@@ -133,9 +140,9 @@ def play_parallel(config, num_envs: int, seed: int, episodes: int) -> int:
     return ended
 
 
-def play_turns(config, num_envs: int, seed: int, episodes: int) -> int:
+def play_turns(config, num_envs: int, seed: int, episodes: int, backend: str | None = None) -> int:
     """Turn by turn against one AEC env per warehouse; return how many episodes ended."""
-    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed)
+    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed, backend=backend)
     envs = [warehouse_env.env(config) for _ in range(num_envs)]
     vec.reset()
     for k, env in enumerate(envs):
@@ -166,17 +173,52 @@ def play_turns(config, num_envs: int, seed: int, episodes: int) -> int:
     return ended
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 @pytest.mark.parametrize(
     ("play", "num_envs", "episodes"),
     [(play_parallel, 1, 40), (play_parallel, 37, 40), (play_turns, 1, 12), (play_turns, 5, 12)],
     ids=["step-K1", "step-K37", "step_turn-K1", "step_turn-K5"],
 )
-def test_the_simulator_follows_the_envs(name, play, num_envs, episodes):
+def test_the_simulator_follows_the_envs(name, play, num_envs, episodes, backend):
     """``step`` against parallel envs, ``step_turn`` against AEC envs (64 robots: fewer, longer episodes)."""
     config = CONFIGS[name]
     episodes = max(1, episodes // 13) if config.n_robots > 8 else episodes
-    assert play(config, num_envs, seed=11, episodes=episodes) >= episodes
+    assert play(config, num_envs, seed=11, episodes=episodes, backend=backend) >= episodes
+
+
+def outputs(result) -> list:
+    """A step's returned arrays in a fixed order (dicts key by key), copied."""
+    return [a.copy() for item in result for a in ([item[k] for k in sorted(item)] if isinstance(item, dict) else [item])]
+
+
+@needs_numba
+@pytest.mark.parametrize("method", ["step", "step_turn"])
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_numba_and_numpy_give_identical_batches(name, method):
+    """Both backends on 300 warehouses, 80 calls: every returned array equal, dtype included."""
+    config = CONFIGS[name]
+    pair = [warehouse_env.vector_env(config, num_envs=300, seed=5, backend=b) for b in ("numba", "numpy")]
+    assert [vec.backend for vec in pair] == ["numba", "numpy"]
+    shape = (300, config.n_robots) if method == "step" else (300,)
+    rng = np.random.default_rng(5)
+    results = [vec.reset() for vec in pair]
+    for j in range(80):
+        for got, expected in zip(*map(outputs, results)):
+            assert_same(got, expected, f"{method} call {j}")
+        actions = rng.integers(0, 4, shape, dtype=np.int8)
+        results = [getattr(vec, method)(actions) for vec in pair]
+
+
+def test_the_backend_is_chosen_or_explained(monkeypatch):
+    assert warehouse_env.vector_env(num_envs=1).backend == ("numba" if NUMBA else "numpy")
+    assert warehouse_env.vector_env(num_envs=1, backend="numpy").backend == "numpy"
+    with pytest.raises(ValueError, match="backend must be 'numba', 'numpy' or None"):
+        warehouse_env.vector_env(num_envs=1, backend="jax")
+    monkeypatch.setattr(batch_rules, "find_spec", lambda name: None)
+    assert warehouse_env.vector_env(num_envs=1).backend == "numpy"
+    with pytest.raises(ImportError, match=r"pip install 'warehouse-env\[fast\]'"):
+        warehouse_env.vector_env(num_envs=1, backend="numba")
 
 
 def test_reset_seed_reproduces_the_maps_and_none_goes_on():

@@ -6,6 +6,8 @@ the batch core (:mod:`warehouse_env.batch`), so its rules are the envs'.
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 from gymnasium.utils import seeding
 
@@ -61,9 +63,15 @@ class VectorWarehouse:
     parallel env reset with ``seed + k`` and then reset without a seed after
     each episode. With no seed, a random base seed is drawn. Only
     ``random_maps`` consumes randomness.
+
+    Backend: ``"numba"`` runs cycles, turns, observations and masks in
+    compiled kernels (numba installed: the ``fast`` extra), ``"numpy"`` in
+    plain numpy; None (the default) picks numba where it is installed. Both
+    give identical results.
     """
 
-    def __init__(self, config: WarehouseConfig | None, *, num_envs: int, seed: int | None, fields: dict):
+    def __init__(self, config: WarehouseConfig | None, *, num_envs: int, seed: int | None,
+                 backend: Literal["numba", "numpy"] | None, fields: dict):
         config = make_config(config, None, fields)
         if config.render_mode is not None:
             raise ValueError("vector_env does not render: leave render_mode None (render one env() instead)")
@@ -72,7 +80,9 @@ class VectorWarehouse:
         self._seed = _checked_seed(seed)
         self.config = config
         self.num_envs, self.num_robots = int(num_envs), config.n_robots
-        self._rules = batch.rules_of(config)
+        self._rules = batch.rules_of(config, backend)
+        self.backend = self._rules.backend
+        """``"numba"`` or ``"numpy"``: who runs the hot paths."""
         self._state = batch.new_state(self._rules, self.num_envs)
         self._mode_shape, self._mode_dtype = batch.observation_shape(self._rules)
         self.observation_shape = (int(np.prod(self._mode_shape)),) if config.flatten else self._mode_shape
@@ -150,7 +160,7 @@ class VectorWarehouse:
         if (state.turn != state.acting.argmax(axis=1)).any():
             raise RuntimeError("a cycle is under way (step_turn was called): finish it with step_turn before step")
         self._infos["active"][:] = state.acting
-        self._flag(self._all, batch.play_cycle(rules, state, actions, self._rewards))
+        self._finish(batch.play_cycle(rules, state, actions, self._rewards, self._terminations, self._truncations))
         self._observe_all(self._all, self._obs)
         return self._obs, self._rewards, self._terminations, self._truncations, self._infos
 
@@ -168,14 +178,7 @@ class VectorWarehouse:
         actions = self._checked(actions, (self.num_envs,), "step_turn")
         state, rules = self._state, self._rules
         self._infos["active"][:] = state.acting
-        self._rewards[:] = 0.0
-        robots = state.turn.copy()
-        ks = np.flatnonzero(~state.done[self._all, robots])
-        self._rewards[ks, robots[ks]] = batch.move(rules, state, ks, robots[ks], actions[ks])
-        after, found = batch.next_turn(state, self._all)
-        state.turn[found] = after[found]
-        closing = np.flatnonzero(~found)
-        self._flag(closing, batch.close_cycle(rules, state, closing))
+        self._finish(batch.play_turn(rules, state, actions, self._rewards, self._terminations, self._truncations))
         self._observe(self._all, state.turn, self._turn_obs)
         return self._turn_obs, self._rewards, self._terminations, self._truncations, self._infos
 
@@ -196,14 +199,9 @@ class VectorWarehouse:
             "sum_of_costs": int(s.moves[k].sum()) if success else None,
         }
 
-    def _flag(self, ks: np.ndarray, ending: np.ndarray) -> None:
-        """Warehouses ``ks`` closed a cycle: flags, auto-reset of finished warehouses, first turn of the next."""
+    def _finish(self, over: np.ndarray) -> None:
+        """The episodes of warehouses ``over`` ended: their final infos, then auto-reset; the live infos."""
         state, infos = self._state, self._infos
-        self._terminations[:] = False
-        self._truncations[:] = False
-        self._terminations[ks] = ending & state.done[ks]
-        self._truncations[ks] = ending & ~state.done[ks]
-        over = ks[~state.acting[ks].any(axis=1)]
         infos["episode_end"][:] = False
         if over.size:
             infos["episode_end"][over] = True
@@ -221,7 +219,6 @@ class VectorWarehouse:
             infos["final_makespan"][over] = np.where(success, state.delivered_cycle[over].max(axis=1), -1)
             infos["final_sum_of_costs"][over] = np.where(success, state.moves[over].sum(axis=1), -1)
             batch.reset(self._rules, state, over, self._rngs)
-        state.turn[ks] = state.acting[ks].argmax(axis=1)
         self._update_infos(over)
 
     def _update_infos(self, reset: np.ndarray) -> None:
@@ -276,6 +273,7 @@ def _checked_seed(seed):
     return None if seed is None else int(seed)
 
 
-def vector_env(config: WarehouseConfig | None = None, *, num_envs: int, seed: int | None = None, **fields) -> VectorWarehouse:
+def vector_env(config: WarehouseConfig | None = None, *, num_envs: int, seed: int | None = None,
+               backend: Literal["numba", "numpy"] | None = None, **fields) -> VectorWarehouse:
     """A batch simulator of ``num_envs`` warehouses (fields as for :func:`warehouse_env.env`); see :class:`VectorWarehouse`."""
-    return VectorWarehouse(config, num_envs=num_envs, seed=seed, fields=fields)
+    return VectorWarehouse(config, num_envs=num_envs, seed=seed, backend=backend, fields=fields)

@@ -1,8 +1,10 @@
-"""The batch-first core: the warehouse rules over a leading axis of K warehouses, in plain numpy.
+"""The batch-first core: the warehouse rules over a leading axis of K warehouses, in numpy or numba.
 
 :mod:`~warehouse_env.batch.rules` holds the state and the moves, cycles and
 resets; :mod:`~warehouse_env.batch.observe` the observation modes and the
-action mask. :func:`warehouse_env.vector_env` is the public API over them.
+action mask; :mod:`~warehouse_env.batch.kernels` (imported only where numba
+runs them) their compiled hot paths. :func:`warehouse_env.vector_env` is the
+public API over them.
 """
 
 from warehouse_env.batch.observe import action_masks, encode, observation_shape
@@ -12,14 +14,14 @@ from warehouse_env.batch.rules import (
     close_cycle,
     move,
     new_state,
-    next_turn,
     play_cycle,
+    play_turn,
     reset,
     row_col,
     rules_of,
 )
 
 __all__ = [
-    "Rules", "State", "action_masks", "close_cycle", "encode", "move", "new_state", "next_turn",
-    "observation_shape", "play_cycle", "reset", "row_col", "rules_of",
+    "Rules", "State", "action_masks", "close_cycle", "encode", "move", "new_state", "observation_shape",
+    "play_cycle", "play_turn", "reset", "row_col", "rules_of",
 ]

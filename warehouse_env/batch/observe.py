@@ -34,12 +34,26 @@ def encode(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, out: 
     robot (padding counts as blocked): blocked cells, other robots, and the goal
     clipped onto the window.
     """
-    mode = rules.config.observation
+    mode, park = rules.config.observation, rules.config.finished == "park"
+    p, rows, cols = rules.pad, rules.rows, rules.cols
+    if rules.backend == "numba":
+        from warehouse_env.batch import kernels
+
+        flat = out.reshape(ks.size, -1)
+        if mode == "paper":
+            kernels.encode_paper(ks, robots, state.positions, state.grid, p, rows, cols, rules.width,
+                                 out.reshape(-1))
+        elif mode == "channels":
+            kernels.encode_channels(ks, robots, state.positions, state.goals, state.done, park, state.grid, p,
+                                    rows, cols, rules.width, flat)
+        else:
+            kernels.encode_local(ks, robots, state.positions, state.goals, state.done, park, state.grid, p,
+                                 rules.width, flat)
+        return
     m = np.arange(ks.size)
     positions = state.positions[ks, robots]
     rc = row_col(rules, positions)
-    on_grid = ~state.done[ks, robots] | (rules.config.finished == "park")
-    p, rows, cols = rules.pad, rules.rows, rules.cols
+    on_grid = ~state.done[ks, robots] | park
     padded = state.grid.reshape(-1, rows + 2 * p, rules.width)
     if mode == "local":
         side = 2 * p + 1
@@ -72,5 +86,11 @@ def encode(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, out: 
 
 def action_masks(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray) -> np.ndarray:
     """int8 ``(M, 4)``: 1 where robot ``robots[j]``'s move is not blocked by a wall or an obstacle."""
+    if rules.backend == "numba":
+        from warehouse_env.batch import kernels
+
+        out = np.empty((ks.size, rules.deltas.size), dtype=np.int8)
+        kernels.action_masks(ks, robots, state.positions, state.walls, rules.deltas, out)
+        return out
     targets = state.positions[ks, robots][:, None] + rules.deltas
     return (~state.walls[ks[:, None], targets]).view(np.int8)

@@ -11,8 +11,12 @@ envs' cycle (``warehouse_env.env``), applied to every warehouse of a batch:
 * :func:`reset` starts new episodes in some warehouses, :func:`move` applies
   one robot's move in some warehouses, :func:`close_cycle` ends a cycle
   (end-of-cycle flags, truncation at ``max_cycles``, ``fixed_agents``),
-  :func:`play_cycle` plays a whole cycle in turn order, :func:`next_turn`
-  finds whose turn comes next.
+  :func:`play_cycle` plays a whole cycle in turn order, :func:`play_turn`
+  one robot's turn in every warehouse.
+* The backend: ``"numpy"`` (plain numpy calls over the batch, always there)
+  or ``"numba"`` (:mod:`~warehouse_env.batch.kernels`, one compiled loop over
+  the warehouses, with the ``fast`` extra), chosen by :func:`rules_of`; both
+  give identical results.
 
 Cells are indices into a flat grid padded by an obstacle border ``pad`` wide
 (at least 1), so a move off the grid is blocked by one lookup: the padded cell
@@ -22,6 +26,8 @@ of ``(row, col)`` is ``(row + pad) * width + col + pad``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib.util import find_spec
+from typing import Literal
 
 import numpy as np
 
@@ -46,6 +52,8 @@ class Rules:
     """intp ``(4,)``: the flat padded offset of each action."""
     rewards: np.ndarray
     """float64 ``(3,)``: reward of a blocked move, a move, a delivery (indexed by ``free + delivered``)."""
+    backend: Literal["numba", "numpy"]
+    """Who runs the cycles, turns, observations and masks: the numba kernels or plain numpy."""
 
     @property
     def padded_cells(self) -> int:
@@ -53,14 +61,21 @@ class Rules:
         return (self.rows + 2 * self.pad) * self.width
 
 
-def rules_of(config: WarehouseConfig) -> Rules:
-    """The :class:`Rules` of ``config``."""
+def rules_of(config: WarehouseConfig, backend: Literal["numba", "numpy"] | None = None) -> Rules:
+    """The :class:`Rules` of ``config``; ``backend`` None picks ``"numba"`` where numba is installed."""
+    if backend is None:
+        backend = "numba" if find_spec("numba") is not None else "numpy"
+    elif backend not in ("numba", "numpy"):
+        raise ValueError(f"backend must be 'numba', 'numpy' or None (numba where installed), got {backend!r}")
+    elif backend == "numba" and find_spec("numba") is None:
+        raise ImportError("backend='numba' needs numba: pip install 'warehouse-env[fast]' (or backend='numpy')")
     pad = config.view_radius if config.observation == "local" else 1
     width = config.cols + 2 * pad
     return Rules(
         config=config, rows=config.rows, cols=config.cols, n_robots=config.n_robots, pad=pad, width=width,
         deltas=np.array([dr * width + dc for dr, dc in DELTAS], dtype=np.intp),
         rewards=np.array([config.reward_blocked, config.reward_move, config.reward_delivered]),
+        backend=backend,
     )
 
 
@@ -206,29 +221,64 @@ def move(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, actions
     return rewards
 
 
-def play_cycle(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndarray) -> np.ndarray:
+def play_cycle(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndarray, terminations: np.ndarray,
+               truncations: np.ndarray) -> np.ndarray:
     """One whole cycle in every warehouse: each acting robot moves once, in turn order; then :func:`close_cycle`.
 
     ``actions`` int ``(K, N)`` (entries of robots that do not move are
     ignored); each move's reward is written into ``rewards`` float64
     ``(K, N)``, 0 for robots that do not move (not acting, or done and kept
-    with ``fixed_agents``). Returns the robots whose episode ends.
+    with ``fixed_agents``), and the flags of the robots whose episode ends
+    into ``terminations`` and ``truncations`` bool ``(K, N)``. Returns the
+    warehouses whose episode is over (no robot acting).
     """
+    if rules.backend == "numba":
+        from warehouse_env.batch import kernels
+
+        return kernels.play(rules, state, actions, rewards, terminations, truncations, whole_cycle=True)
     rewards[:] = 0.0
     for i in range(rules.n_robots):
         ks = np.flatnonzero(state.acting[:, i] & ~state.done[:, i])
         if ks.size:
             rewards[ks, i] = move(rules, state, ks, np.full(ks.size, i), actions[ks, i])
-    return close_cycle(rules, state, np.arange(state.cycle.size))
+    return close_cycle(rules, state, np.arange(state.cycle.size), terminations, truncations)
 
 
-def close_cycle(rules: Rules, state: State, ks: np.ndarray) -> np.ndarray:
-    """End the current cycle in warehouses ``ks``; return bool ``(len(ks), N)``, the robots whose episode ends.
+def play_turn(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndarray, terminations: np.ndarray,
+              truncations: np.ndarray) -> np.ndarray:
+    """One turn in every warehouse: robot ``turn[k]`` takes ``actions[k]`` (unless done), the turn passes on.
+
+    The move's reward is written at the mover's entry of ``rewards`` float64
+    ``(K, N)`` (0 elsewhere). Where that robot was the last acting one the
+    cycle closes (:func:`close_cycle`: the flags, False elsewhere). Returns
+    the warehouses whose episode is over, as :func:`play_cycle`.
+    """
+    if rules.backend == "numba":
+        from warehouse_env.batch import kernels
+
+        return kernels.play(rules, state, actions[:, None], rewards, terminations, truncations, whole_cycle=False)
+    rewards[:] = 0.0
+    terminations[:] = False
+    truncations[:] = False
+    robots = state.turn.copy()
+    ks = np.flatnonzero(~state.done[np.arange(robots.size), robots])
+    rewards[ks, robots[ks]] = move(rules, state, ks, robots[ks], actions[ks])
+    later = state.acting & (np.arange(rules.n_robots) > robots[:, None])  # acting robots after the mover
+    found = later.any(axis=1)
+    state.turn[found] = later.argmax(axis=1)[found]
+    return close_cycle(rules, state, np.flatnonzero(~found), terminations, truncations)
+
+
+def close_cycle(rules: Rules, state: State, ks: np.ndarray, terminations: np.ndarray,
+                truncations: np.ndarray) -> np.ndarray:
+    """End the current cycle in warehouses ``ks``; return those of them whose episode is over (none acting).
 
     The cycle count goes up; a robot that delivered during the cycle ends now
     (with ``fixed_agents``, robots end only together, when all have
     delivered); after ``max_cycles`` cycles every acting robot ends. An
-    ending robot is terminated if done, else truncated; it stops acting.
+    ending robot is terminated if done, else truncated (rows ``ks`` of the
+    bool ``(K, N)`` flags); it stops acting. The first acting robot has the
+    next turn (robot 0 where none is left).
     """
     state.cycle[ks] += 1
     truncate = (state.cycle[ks] >= rules.config.max_cycles)[:, None]
@@ -237,13 +287,10 @@ def close_cycle(rules: Rules, state: State, ks: np.ndarray) -> np.ndarray:
         ending = acting & (truncate | done.all(axis=1, keepdims=True))
     else:
         ending = acting & (truncate | done)
-    state.acting[ks] = acting & ~ending
+    acting &= ~ending
+    state.acting[ks] = acting
     state.arrived[ks] = False
-    return ending
-
-
-def next_turn(state: State, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The next acting robot after ``turn`` in warehouses ``ks``: ``(robot, found)``, robot 0 where none."""
-    n = state.acting.shape[1]
-    later = state.acting[ks] & (np.arange(n) > state.turn[ks, None])
-    return later.argmax(axis=1), later.any(axis=1)
+    terminations[ks] = ending & done
+    truncations[ks] = ending & ~done
+    state.turn[ks] = acting.argmax(axis=1)
+    return ks[~acting.any(axis=1)]
