@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install test reproduce lint bench
+.PHONY: install test reproduce lint bench docs
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -17,7 +17,11 @@ test: $(STAMP)
 	SDL_VIDEODRIVER=dummy $(PY) -m pytest -n 2 -q
 
 reproduce: $(STAMP)
-	$(VENV)/bin/warehouse-rl reproduce --out results/reproduce
+	$(VENV)/bin/warehouse-rl reproduce --preset paper,report,tuned --out results/reproduce --resume
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+
+docs: $(STAMP)
+	$(PY) -m pip install --quiet -e ".[docs]"
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict

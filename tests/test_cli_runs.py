@@ -169,12 +169,12 @@ def _assert_same(a, b, where="checkpoint"):
 
 @pytest.mark.parametrize("algo", ["q", "dqn"])
 def test_a_run_killed_at_a_random_episode_resumes_to_the_uninterrupted_run(tmp_path, algo):
-    episodes, every = 60, 7
+    episodes, every = (240 if algo == "q" else 60), 7  # q's episodes are short: more of them, to kill it mid-way
     argv = ["train", "--case", "3", "--algo", algo, "--episodes", episodes, "--max-cycles", "30", "--quiet",
             "--checkpoint-every", every, "--seed", "3"]
     cli(*argv, "--out", tmp_path / "whole", check_ok=True)
     run = tmp_path / "killed"
-    kill_at = random.Random(f"kill {algo}").randrange(every + 1, episodes - 5)
+    kill_at = random.Random(f"kill {algo}").randrange(every + 1, episodes // 2)
     proc = subprocess.Popen([EXE, *map(str, argv), "--out", str(run)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE)
     _wait_for(proc, run / "episodes.csv", 1 + 2 * kill_at)

@@ -46,7 +46,7 @@ REPORT_TABLE_IV: dict[int, dict[str, tuple[float, ...]]] = {
 """The report's Table IV: per case, per agent (agent 1 first), the means over the
 last 100 of 1000 episodes of reward, steps and collisions. Source: Dalbom and
 Eriksson, "Simulating Multi-Agent Systems Using Deep Reinforcement Learning"
-(KTH, 2019), Table IV, as transcribed in the project's SPEC.md. The report's
+(KTH, 2019), Table IV, as transcribed from the report. The report's
 "steps" are our ``moves`` (blocked moves count as steps)."""
 
 
@@ -285,9 +285,14 @@ def plot_cumulative(
     ax.set_title(title + runs, fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    return finish_figure(fig, path)
+
+
+def finish_figure(fig, path: str | Path) -> Path:
+    """Lay out a figure, write it as a PNG at ``path`` (making its folder) and close it."""
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     save_figure(fig, path)
-    plt.close(fig)
+    pyplot().close(fig)
     return path

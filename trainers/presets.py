@@ -1,9 +1,11 @@
-"""Named learner settings: ``"paper"`` (the report's Table II) and ``"tuned"``.
+"""Named learner settings: ``"paper"`` (the report's Table II as printed), ``"report"`` and ``"tuned"``.
 
 A preset is a mapping of config fields over the config's defaults; the
-defaults are the report's values, so ``"paper"`` is empty. ``"tuned"`` holds
-the settings measured to learn the report's five cases well (the commands and
-figures are in ``docs/results.md``). A preset may also name the env's
+defaults are the report's values, so ``"paper"`` is empty. ``"report"`` is
+the reading of Table II and the report's text that comes closest to its
+Table IV in the fidelity study (``benchmarks/fidelity.py``). ``"tuned"`` holds the settings
+measured to learn the report's five cases well (the commands and figures are
+in ``docs/results.md``). A preset may also name the env's
 observation mode an algorithm trains on (:data:`OBSERVATIONS`): under
 ``"tuned"`` independent Q-learning sees the egocentric ``"local"`` window and
 independent DQN the one-hot ``"channels"`` planes.
@@ -19,9 +21,14 @@ from trainers.registry import learner_class
 PRESETS = MappingProxyType({
     "paper": MappingProxyType({"q": MappingProxyType({}), "dqn": MappingProxyType({}),
                                "ppo-shared": MappingProxyType({}), "dqn-shared": MappingProxyType({})}),
+    "report": MappingProxyType({
+        "q": MappingProxyType({"alpha": 0.1, "epsilon_per": "episode", "greedy_after": 900}),
+        "dqn": MappingProxyType({}),
+        "ppo-shared": MappingProxyType({}), "dqn-shared": MappingProxyType({}),
+    }),
     "tuned": MappingProxyType({
-        "q": MappingProxyType({"alpha": 0.5, "gamma": 0.95, "init": "zeros", "epsilon_decay": 0.999,
-                               "epsilon_min": 0.0}),
+        "q": MappingProxyType({"alpha": 0.3, "gamma": 0.95, "init": "zeros", "epsilon_decay": 0.9998,
+                               "epsilon_min": 0.0, "greedy_after": 900}),
         "dqn": MappingProxyType({"epsilon_decay": 0.9995, "epsilon_min": 0.001, "combined_replay": True}),
         "ppo-shared": MappingProxyType({}), "dqn-shared": MappingProxyType({}),
     }),
@@ -30,6 +37,7 @@ PRESETS = MappingProxyType({
 
 OBSERVATIONS = MappingProxyType({
     "paper": MappingProxyType({}),
+    "report": MappingProxyType({}),
     "tuned": MappingProxyType({"q": "local", "dqn": "channels"}),
 })
 """Preset name -> algorithm -> the env's observation mode it trains on when none is given

@@ -47,7 +47,8 @@ A . . . # . . . . B
 . . . . . . . . . .
 C . . . . # . . . D
 """
-"""The report's Figure 3 as SPEC.md fixes it: 4 obstacles, robots in the corners."""
+"""The report's Figure 3 (its Table III and text fix what the figure leaves open): 4 obstacles, robots
+in the corners."""
 
 PAPER_GOALS: tuple[Cell, ...] = ((9, 9), (9, 0), (0, 9), (0, 0))
 """Each corner robot delivers to the diagonally opposite corner."""

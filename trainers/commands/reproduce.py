@@ -6,34 +6,44 @@ Figures 4 to 8: cumulative reward per agent), ``summary.json`` (every number
 of the tables, per run and aggregated) and, per run, ``case{k}-{trainer}/seed{s}/``
 with its ``episodes.csv`` and ``result.json`` (what ``--resume`` and
 ``--tables-only`` read back).
+
+With several presets (``--preset paper,report,tuned``, what ``make reproduce``
+runs) each preset's files go to ``--out/<preset>/`` and ``--out`` gets the
+side-by-side ``table4.md`` (the report, each preset, the optimum),
+``figure_case{k}.png`` (one panel per preset, the report's final values
+marked) and ``summary.json``. Without ``--seeds`` each preset and case then
+runs the seeds of :data:`MAIN_JOB_SEEDS`, sized to take at most 10 minutes on
+2 cores.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
-from trainers.analysis import (
-    CASE_ALGORITHMS,
-    aggregate,
-    greedy_markdown,
-    last_window_means,
-    optimum_returns,
-    plot_cumulative,
-    reached_optimum,
-    table_iv_markdown,
+from trainers.analysis import CASE_ALGORITHMS
+from trainers.experiments import RunSpec, check_jobs, claim_folders, run_all
+from trainers.presets import (
+    PRESETS,
+    learner_config,
+    observation_defaults,
+    preset_observation,
 )
-from trainers.common import read_log
-from trainers.experiments import RunSpec, check_jobs, claim_folders, finished_result, run_all
-from trainers.files import write_text
-from trainers.presets import learner_config, observation_defaults, preset_observation
+from trainers.summaries import case_summary, tables_only, write_comparison, write_outputs
 from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig, paper_case
 
 DEFAULT_SEEDS = 2
 """Seeds per case by default, few enough for the default run to take minutes on 2 cores (the
 measured CPU times are in docs/results.md)."""
+
+MAIN_JOB_SEEDS = {
+    "paper": {1: 5, 2: 5, 3: 2, 4: 1, 5: 1},
+    "report": {1: 5, 2: 5, 3: 2, 4: 1, 5: 1},
+    "tuned": {1: 5, 2: 5, 3: 2, 4: 1, 5: 1},
+}
+"""Seeds per preset and case of a several-preset run without ``--seeds``: fewer where a run is long (the
+literal reading's four-robot runs collide until the 500-cycle limit; docs/results.md gives the times)."""
 
 TRAINER_CHOICES = ("table3", "q", "dqn", "both")
 
@@ -75,160 +85,112 @@ def run_plan(cases: list[int], trainer: str) -> list[tuple[int, str]]:
     return sorted(plan, key=lambda pair: (pair[0], pair[1] != CASE_ALGORITHMS[pair[0]]))
 
 
-def case_summary(case: int, algorithm: str, specs: list[RunSpec], results: list[dict]) -> dict:
-    """Aggregate the runs of one case and trainer over seeds (what ``summary.json`` holds per case)."""
-    config = specs[0].env_config
-    optimum, source = optimum_returns(config)
-    agents = config.agents
-    runs = []
-    for spec, result in zip(specs, results):
-        greedy = result["greedy"]
-        runs.append({
-            "seed": spec.seed,
-            "seconds": result["seconds"],
-            "cpu_seconds": result["cpu_seconds"],
-            "last": result["last"],
-            "greedy": None if greedy is None else {
-                row["agent"]: {m: float(row[m]) for m in ("return", "moves", "collisions", "delivered")}
-                for row in greedy
-            },
-            "optimal": None if greedy is None else reached_optimum(greedy, optimum),
-            "log": str(spec.log),
-        })
-    evaluated = [run for run in runs if run["greedy"] is not None]
-    return {
-        "case": case,
-        "algorithm": algorithm,
-        "agents": agents,
-        "obstacles": len(config.obstacles),
-        "optimum": optimum,
-        "optimum_source": source,
-        "last": aggregate([run["last"] for run in runs]),
-        "greedy": aggregate([run["greedy"] for run in evaluated]) if evaluated else None,
-        "optimal_runs": sum(run["optimal"] for run in evaluated),
-        "runs": len(evaluated),
-        "per_run": runs,
-    }
+def parse_presets(text: str) -> list[str]:
+    """``"paper,tuned"`` as ``["paper", "tuned"]``, each a preset of ``trainers.presets``."""
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    unknown = [name for name in names if name not in PRESETS]
+    if not names or unknown:
+        raise ValueError(f"--preset takes presets from {', '.join(PRESETS)}, comma-separated; got {text!r}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"--preset lists a preset twice: {text!r}")
+    return names
 
 
-def logged_result(spec: RunSpec) -> dict | None:
-    """A run's result from its folder: its ``result.json``, else (no greedy evaluation) its complete
-    ``episodes.csv``; None when neither is there."""
-    saved = finished_result(spec)
-    if saved is not None:
-        return saved
-    if not spec.log.exists():
-        return None
-    rows = read_log(spec.log)
-    if len({row["episode"] for row in rows}) != spec.episodes:
-        return None
-    return {"seed": spec.seed, "episodes": spec.episodes, "last": last_window_means(rows, spec.window),
-            "greedy": None, "seconds": None, "cpu_seconds": None}
+def preset_specs(args: argparse.Namespace, preset: str, plan: list[tuple[int, str]], root: Path,
+                 seeds: dict[int, int]) -> dict[tuple[int, str], list[RunSpec]]:
+    """The runs of one preset: per (case, trainer), ``seeds[case]`` seeds from ``--seed`` on, under ``root``."""
+    specs = {}
+    for case, algorithm in plan:
+        config = learner_config(preset, algorithm)
+        env = paper_case(case, max_cycles=args.max_cycles, observation=preset_observation(preset, algorithm,
+                                                                                     args.observation))
+        specs[case, algorithm] = [
+            RunSpec(algorithm=algorithm, env_config=env, learner_config=config, seed=args.seed + s,
+                    episodes=args.episodes, out=root / f"case{case}-{algorithm}" / f"seed{args.seed + s}",
+                    window=args.window)
+            for s in range(seeds[case])
+        ]
+    return specs
 
 
-def figure_name(case: int, algorithm: str) -> str:
-    """``figure_case{k}.png`` for Table III's trainer, ``figure_case{k}_{trainer}.png`` for another."""
-    suffix = "" if CASE_ALGORITHMS[case] == algorithm else f"_{algorithm}"
-    return f"figure_case{case}{suffix}.png"
+def shared_runs(specs: dict[str, dict]) -> dict[str, dict]:
+    """Where two presets give a case the same run (the same settings and seed), both use the first
+    preset's: it is trained once."""
+    first: dict[str, RunSpec] = {}
+    return {p: {key: [first.setdefault(s.key(), s) for s in runs] for key, runs in by_case.items()}
+            for p, by_case in specs.items()}
 
 
-def write_outputs(out: Path, summaries: list[dict], header: dict) -> None:
-    """Write ``table4.md``, the figures and ``summary.json`` from the case summaries."""
-    for summary in summaries:
-        case, algorithm = summary["case"], summary["algorithm"]
-        logs = [read_log(run["log"]) for run in summary["per_run"]]
-        n = len(summary["agents"])
-        walls = "obstacles" if summary["obstacles"] else "no obstacles"
-        title = f"Case {case}: {n} agent{'s' * (n > 1)}, {walls}, {algorithm} ({header['preset']} settings)"
-        plot_cumulative(logs, out / figure_name(case, algorithm), title=title, optimum=summary["optimum"])
-    seeds = header["seeds"]
-    evaluated = [summary for summary in summaries if summary["greedy"] is not None]
-    greedy_section = (
-        "\n## Greedy evaluation after training\n\n" + greedy_markdown(evaluated) if evaluated else
-        "\n(Rebuilt from the episode logs only: no greedy evaluation.)\n"
-    )
-    text = (
-        f"# Table IV, ours beside the report's\n\n"
-        f"Preset `{header['preset']}` (observations: "
-        f"{', '.join(f'{a} {mode}' for a, mode in header['observation'].items())}), "
-        f"{header['episodes']} episodes, seeds {seeds}; "
-        f"ours: mean ± sd over seeds of each run's mean over its last {header['window']} episodes.\n\n"
-        + table_iv_markdown(summaries)
-        + greedy_section
-    )
-    write_text(out / "table4.md", text)
-    write_text(out / "summary.json", json.dumps({**header, "cases": summaries}, indent=1))
+def longest_first(spec: RunSpec) -> tuple:
+    """Sort key that starts the longest runs first (DQN, more robots, Table II's settings), so that the
+    processes finish together."""
+    literal = spec.learner_config == type(spec.learner_config)()
+    return (spec.algorithm != "dqn", -spec.env_config.n_robots, not literal)
 
 
 def reproduce(args: argparse.Namespace) -> int:
-    """Run the cases, then write the tables, figures and summary."""
+    """Run the cases for every preset asked for, then write the tables, figures and summaries."""
     cases = parse_int_list(args.cases, "cases")
     unknown = [c for c in cases if c not in CASE_ALGORITHMS]
     if unknown:
         raise ValueError(f"unknown case(s) {unknown}: the report has cases 1, 2, 3, 4 and 5")
+    presets = parse_presets(args.preset)
+    if args.seeds is None:
+        args.seeds = DEFAULT_SEEDS
+        seeds = {p: MAIN_JOB_SEEDS.get(p, {}) if len(presets) > 1 else {} for p in presets}
+    else:
+        seeds = {p: {} for p in presets}
+    seeds = {p: {case: seeds[p].get(case, args.seeds) for case in cases} for p in presets}
     check_run_options(args)
     out = Path(args.out)
     plan = run_plan(cases, args.trainer)
-    configs = {algorithm: learner_config(args.preset, algorithm) for _, algorithm in plan}
-    observations = {algorithm: preset_observation(args.preset, algorithm, args.observation) for _, algorithm in plan}
-    specs = {
-        (case, algorithm): [
-            RunSpec(
-                algorithm=algorithm,
-                env_config=paper_case(case, max_cycles=args.max_cycles, observation=observations[algorithm]),
-                learner_config=configs[algorithm],
-                seed=args.seed + s,
-                episodes=args.episodes,
-                out=out / f"case{case}-{algorithm}" / f"seed{args.seed + s}",
-                window=args.window,
-            )
-            for s in range(args.seeds)
-        ]
-        for case, algorithm in plan
-    }
+    roots = {p: out if len(presets) == 1 else out / p for p in presets}
+    specs = shared_runs({p: preset_specs(args, p, plan, roots[p], seeds[p]) for p in presets})
     start = time.perf_counter()
     if args.tables_only:
-        found = {key: [(s, logged_result(s)) for s in runs] for key, runs in specs.items()}
-        missing = [str(s.log) for pairs in found.values() for s, r in pairs if r is None]
-        if missing:
-            print(f"left out {len(missing)} run(s) without a complete log: {', '.join(missing)}")
-        found = {key: [(s, r) for s, r in pairs if r is not None] for key, pairs in found.items()}
-        plan = [key for key in plan if found[key]]
-        if not plan:
-            raise FileNotFoundError(f"--tables-only: no complete run logs under {out}; run without it first")
-        summaries = [case_summary(*key, *map(list, zip(*found[key]))) for key in plan]
+        summaries = {p: tables_only(specs[p]) for p in presets}
     else:
-        flat = [spec for key in plan for spec in specs[key]]
-        claim_folders(flat, root=out, outputs=OUTPUTS, force=args.force, resume=args.resume)
-        results = iter(run_all(flat, jobs=args.jobs, progress=not args.quiet,
-                               desc=f"reproduce ({args.preset})", resume=args.resume))
-        summaries = [
-            case_summary(case, algorithm, specs[case, algorithm], [next(results) for _ in specs[case, algorithm]])
-            for case, algorithm in plan
-        ]
-    header = {
-        "preset": args.preset,
-        "episodes": args.episodes,
-        "window": args.window,
-        "max_cycles": args.max_cycles,
-        "observation": observations,
-        "seeds": [spec.seed for spec in specs[plan[0]]],
-        "jobs": args.jobs,
-        "seconds": round(time.perf_counter() - start, 1),
-    }
-    write_outputs(out, summaries, header)
+        unique = {s.out: s for p in presets for runs in specs[p].values() for s in runs}
+        flat = sorted(unique.values(), key=longest_first)
+        outputs = [*OUTPUTS, *(f"{p}/{name}" for p in presets if roots[p] != out for name in OUTPUTS)]
+        claim_folders(flat, root=out, outputs=outputs, force=args.force, resume=args.resume)
+        done = dict(zip((s.out for s in flat), run_all(flat, jobs=args.jobs, progress=not args.quiet,
+                                                       desc=f"reproduce ({args.preset})", resume=args.resume)))
+        summaries = {p: [case_summary(*key, runs, [done[s.out] for s in runs]) for key, runs in specs[p].items()]
+                     for p in presets}
+    seconds = round(time.perf_counter() - start, 1)
+    for p in presets:
+        first = next(iter(specs[p].values()))
+        write_outputs(roots[p], summaries[p], {
+            "preset": p, "episodes": args.episodes, "window": args.window,
+            "max_cycles": first[0].env_config.max_cycles,
+            "observation": {a: specs[p][c, a][0].env_config.observation for c, a in plan},
+            "seeds": [s.seed for s in first], "jobs": args.jobs, "seconds": seconds,
+        })
+    if len(presets) > 1:
+        write_comparison(out, summaries, args, seconds)
     print((out / "table4.md").read_text())
-    print(f"wrote {out / 'table4.md'}, {out / 'summary.json'} and {len(summaries)} figures "
-          f"in {header['seconds']} s")
+    print(f"wrote {out / 'table4.md'}, {out / 'summary.json'} and the figures in {seconds} s")
     return 0
 
 
-def add_run_options(parser: argparse.ArgumentParser, *, seeds: int, out: str) -> None:
-    """The options ``reproduce`` and ``sweep`` share: seeds, preset, budget, window, env, processes, output."""
-    parser.add_argument("--seeds", type=int, default=seeds, help="seeds per run setting (default: %(default)s)")
+def add_run_options(parser: argparse.ArgumentParser, *, seeds: int | None, out: str, several: bool = False) -> None:
+    """The options ``reproduce`` and ``sweep`` share: seeds, preset, budget, window, env, processes, output.
+
+    ``several``: ``--preset`` takes a comma-separated list.
+    """
+    seeds_help = (f"seeds per run setting (default: {DEFAULT_SEEDS}; with several presets, those of "
+                  "MAIN_JOB_SEEDS)" if seeds is None else "seeds per run setting (default: %(default)s)")
+    parser.add_argument("--seeds", type=int, default=seeds, help=seeds_help)
     parser.add_argument("--seed", type=int, default=0, help="first seed; runs use seed, seed+1, ... (default: 0)")
-    parser.add_argument("--preset", choices=("paper", "tuned"), default="paper",
-                        help="learner settings: the report's Table II or our tuned ones (default: %(default)s)")
+    presets_help = ("learner settings: paper, the report's Table II as printed; report, the reading of it that "
+                    "comes closest to the report's Table IV; tuned, ours")
+    if several:
+        parser.add_argument("--preset", default="paper",
+                            help=presets_help + "; several, comma-separated, run side by side (default: %(default)s)")
+    else:
+        parser.add_argument("--preset", choices=tuple(PRESETS), default="paper",
+                            help=presets_help + " (default: %(default)s)")
     parser.add_argument("--episodes", type=int, default=1000, help="training episodes per run (default: %(default)s)")
     parser.add_argument("--window", type=int, default=100,
                         help="episodes at the end of each run averaged (default: %(default)s)")
@@ -270,7 +232,7 @@ def register(subparsers) -> None:
                         help="table3: the trainer Table III gives each case; q or dqn: that trainer on every "
                              "case; both: both trainers on every warehouse (cases 2 and 3 share one) "
                              "(default: %(default)s)")
-    add_run_options(parser, seeds=DEFAULT_SEEDS, out="results/reproduce")
+    add_run_options(parser, seeds=None, out="results/reproduce", several=True)
     parser.add_argument("--tables-only", action="store_true",
                         help="train nothing: rebuild the tables, figures and summary.json from the runs already "
                              "under --out (from their episodes.csv where a run left no result.json: then "

@@ -1,0 +1,123 @@
+"""TorchRL's PettingZooWrapper through ``warehouse_env.integrations.torchrl.make_env``.
+
+Run in the torchrl venv: ``.ci/integration torchrl``.
+"""
+
+import dataclasses
+
+import pytest
+
+pytest.importorskip("torchrl")
+
+import torch  # noqa: E402
+from torchrl.envs import SerialEnv  # noqa: E402
+from torchrl.envs.utils import check_env_specs  # noqa: E402
+
+import warehouse_env  # noqa: E402
+from warehouse_env import WarehouseConfig  # noqa: E402
+from warehouse_env.integrations.torchrl import GROUP, make_env  # noqa: E402
+
+# robot_0 delivers one step to the right, robot_1 three steps away: random
+# moves finish them at different cycles, and some episodes reach max_cycles.
+SMALL = WarehouseConfig.from_ascii(
+    """
+    A a . .
+    . . . .
+    B . . b
+    """,
+    max_cycles=12,
+)
+
+
+def test_the_recipe_in_the_docs(run_recipes):
+    (namespace,) = run_recipes("torchrl")
+    rollout = namespace["rollout"]
+    assert rollout["next", "robots", "reward"].shape == (600, 4, 1)
+    ends = rollout["next", "done"].squeeze(-1).nonzero().flatten().tolist()
+    assert ends, "no episode ended in 600 cycles (max_cycles=500)"
+    assert ends[0] == 499 or rollout["next", "terminated"][ends[0]].item()
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [{}, {"flatten": True}, {"observation": "channels"}, {"observation": "local", "fixed_agents": True},
+     {"mask_in_observation": True, "action_mask": False}],
+    ids=["paper", "flatten", "channels", "local-fixed", "mask-in-observation"],
+)
+def test_check_env_specs(fields):
+    env = make_env(seed=0, **fields)
+    check_env_specs(env)
+    assert env.group_map == {GROUP: ["robot_0", "robot_1", "robot_2", "robot_3"]}
+    assert env.observation_spec[GROUP, "action_mask"].shape == (4, 4)
+
+
+def replay(td, config, masked_sampling=True):
+    """Step the env itself with the rollout's actions, checking every step; return its episode lengths.
+
+    ``masked_sampling``: the actions were drawn from the action spec, which carries the action mask.
+    """
+    env = warehouse_env.parallel_env(config, action_mask=True)
+    _, infos = env.reset()
+    lengths, staggered = [], 0
+    actions = td[GROUP, "action"].numpy()
+    for t in range(td.shape[0]):
+        alive = [i for i, a in enumerate(env.possible_agents) if a in env.agents]
+        assert td[GROUP, "mask"][t].nonzero().flatten().tolist() == alive
+        for i in alive:
+            mask = infos[env.possible_agents[i]]["action_mask"]
+            assert td[GROUP, "action_mask"][t, i].tolist() == mask.astype(bool).tolist()
+            assert mask[actions[t, i]] or not masked_sampling, "TorchRL sampled a move that the action mask forbids"
+        _, rewards, terminations, truncations, infos = env.step(
+            {a: int(actions[t, env.possible_agents.index(a)]) for a in env.agents}
+        )
+        nxt = td["next", GROUP]
+        for i, a in enumerate(env.possible_agents):
+            if a in rewards:
+                assert nxt["reward"][t, i].item() == pytest.approx(rewards[a])
+                assert nxt["terminated"][t, i].item() == terminations[a]
+                assert nxt["truncated"][t, i].item() == truncations[a]
+            else:
+                assert nxt["reward"][t, i].item() == 0.0 and nxt["done"][t, i].item()
+        over = not env.agents
+        assert td["next", "done"][t].item() == over, f"TorchRL done={not over} at step {t}, the env {over}"
+        staggered += bool(env.agents) and len(env.agents) < len(env.possible_agents) and any(terminations.values())
+        if over:
+            lengths.append(env.cycle)
+            assert td["next", "terminated"][t].item() == env.episode_summary()["success"]
+            _, infos = env.reset()
+    return lengths, staggered
+
+
+def test_rollout_ends_episodes_when_every_robot_is_done():
+    env = make_env(SMALL, seed=0)
+    torch.manual_seed(0)
+    td = env.rollout(300, break_when_any_done=False)
+    lengths, staggered = replay(td, SMALL)
+    assert len(lengths) >= 10
+    assert staggered >= 3, "no episode where one robot finished before the other"
+    assert any(n == SMALL.max_cycles for n in lengths) and any(n < SMALL.max_cycles for n in lengths)
+    # No step is lost or added: the episodes tile the rollout up to its last, unfinished one.
+    assert sum(lengths) <= td.shape[0] < sum(lengths) + SMALL.max_cycles
+
+
+def test_fixed_agents_keep_every_robot_until_the_end():
+    config = dataclasses.replace(SMALL, fixed_agents=True)
+    env = make_env(config, seed=0)
+    torch.manual_seed(1)
+    td = env.rollout(200, break_when_any_done=False)
+    assert td[GROUP, "mask"].all()
+    lengths, _ = replay(td, config)
+    assert len(lengths) >= 5
+
+
+def test_serial_env_of_copies():
+    env = SerialEnv(2, lambda: make_env(SMALL, flatten=True))
+    env.set_seed(0)
+    torch.manual_seed(0)
+    td = env.rollout(60, break_when_any_done=False)
+    assert td[GROUP, "observation"].shape == (2, 60, 2, 12)
+    assert td[GROUP, "observation"].dtype == torch.float32
+    for copy in td:
+        # A batched env samples from its own spec, which does not follow the copies' masks.
+        lengths, _ = replay(copy, dataclasses.replace(SMALL, flatten=True), masked_sampling=False)
+        assert len(lengths) >= 2

@@ -1,0 +1,26 @@
+"""The docs site lists every page, and the docs stand alone (no path or file outside the repository)."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = sorted(p.relative_to(ROOT / "docs").as_posix() for p in (ROOT / "docs").rglob("*.md"))
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_every_page_is_in_the_site_navigation(page):
+    assert re.search(rf":\s*{re.escape(page)}\s*$", (ROOT / "mkdocs.yml").read_text(), re.M), \
+        f"mkdocs.yml's nav lacks {page}"
+
+
+OUTSIDE = re.compile(r"/work/|/root/|SPEC\.md|shared/notes|field notes|the issue", re.I)
+
+
+@pytest.mark.parametrize("path", ["README.md", *(f"docs/{p}" for p in PAGES)])
+def test_docs_point_at_nothing_outside_the_repository(path):
+    found = [line for line in (ROOT / path).read_text().splitlines() if OUTSIDE.search(line)]
+    assert not found, f"{path} refers to something a reader does not have: {found[:3]}"
