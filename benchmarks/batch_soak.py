@@ -4,7 +4,7 @@ Steps ``vector_env`` at K = 1024 warehouses of the report's 10x10 map with 4
 robots, a new random map at every reset (``random_maps=0.1``) and
 ``max_cycles=100`` so that warehouses auto-reset often, with random actions,
 until 10 million robot-steps (moves of acting robots) have been taken. Prints
-the process's resident set size (``VmRSS`` of ``/proc/self/status``) every
+the process's peak resident set size (``resource.getrusage``) every
 million robot-steps with the episodes finished so far, then the growth from
 the report at one million (after the allocator's warm-up) to the end; it fails
 (exit status 1) if that growth passes ``--max-growth-mb``.
@@ -15,9 +15,9 @@ Run: ``python benchmarks/batch_soak.py [--robot-steps N] [--num-envs K] [--max-g
 from __future__ import annotations
 
 import argparse
+import resource
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -26,11 +26,9 @@ from warehouse_env import paper_case
 
 
 def rss_mb() -> float:
-    """Resident set size of this process in MiB (Linux)."""
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    raise RuntimeError("no VmRSS in /proc/self/status: the soak needs Linux")
+    """Peak resident set size of this process so far, in MiB (a leak makes it grow)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 2**20 if sys.platform == "darwin" else peak / 1024  # bytes on macOS, KiB elsewhere
 
 
 def main() -> int:

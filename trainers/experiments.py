@@ -28,7 +28,7 @@ from trainers.runs import (
     DEFAULT_CHECKPOINT_EVERY,
     Stopped,
     StopRequest,
-    refuse_existing,
+    existing,
     remove,
     resume_learner,
     train_to,
@@ -193,7 +193,7 @@ def claim_folders(specs: Sequence[RunSpec], *, root: Path, outputs: Sequence[str
     require("tqdm")  # run_all's progress bar: fail before --force deletes anything
     found = [p for name in outputs for p in root.glob(name) if p.is_file()] if root.is_dir() else []
     for spec in specs:
-        found += refuse_existing(Path(spec.out), RUN_FILES, force=True, resume=None)
+        found += existing(Path(spec.out), RUN_FILES)
     if found and not force and not resume:
         shown = ", ".join(str(p.relative_to(root)) if p.is_relative_to(root) else str(p) for p in found[:3])
         more = f" and {len(found) - 3} more files" if len(found) > 3 else ""

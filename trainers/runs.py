@@ -43,6 +43,12 @@ def check_folder(out: str | Path, option: str = "--out") -> Path:
     return out
 
 
+def existing(out: Path, names: Iterable[str], option: str = "--out") -> list[Path]:
+    """The paths among ``out / name`` (glob patterns allowed) that exist, sorted; an error if ``out`` is a file."""
+    check_folder(out, option)
+    return sorted({p for name in names for p in out.glob(name)})
+
+
 def refuse_existing(out: Path, names: Iterable[str], *, force: bool, resume: bool | None,
                     option: str = "--out") -> list[Path]:
     """The paths among ``out / name`` (glob patterns allowed) that exist; an error if any does and
@@ -50,8 +56,7 @@ def refuse_existing(out: Path, names: Iterable[str], *, force: bool, resume: boo
 
     ``resume=None``: the command has no ``--resume``, so the error offers only ``--force``.
     """
-    check_folder(out, option)
-    found = sorted({p for name in names for p in out.glob(name)})
+    found = existing(out, names, option)
     if found and not force and not resume:
         shown = ", ".join(p.name for p in found[:4]) + (f" and {len(found) - 4} more" if len(found) > 4 else "")
         how = "pass --force to replace them" if resume is None else \
