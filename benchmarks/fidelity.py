@@ -40,14 +40,14 @@ from pathlib import Path
 
 import numpy as np
 
-from trainers.analysis import CASE_ALGORITHMS, METRICS, REPORT_TABLE_IV, last_window_means
-from trainers.commands.reproduce import parse_int_list
-from trainers.common import read_log
-from trainers.experiments import RunSpec, claim_folders, run_all
-from trainers.files import write_text
-from trainers.presets import learner_config
-from trainers.runs import Stopped
 from warehouse_env.config import paper_case
+from warehouse_rl.analysis import CASE_ALGORITHMS, METRICS, REPORT_TABLE_IV, last_window_means
+from warehouse_rl.commands.reproduce import parse_int_list
+from warehouse_rl.common import read_log
+from warehouse_rl.experiments import RunSpec, claim_folders, run_all
+from warehouse_rl.files import write_text
+from warehouse_rl.presets import learner_config
+from warehouse_rl.runs import Stopped
 
 NO_LIMIT = 10_000_000
 """``max_cycles`` of "no episode limit": far beyond any episode of 1000 that ends."""

@@ -1,6 +1,6 @@
 """Does one shared policy generalise to warehouses it never saw?
 
-Trains the shared PPO policy (``trainers.sb3_shared``) on random maps, a new
+Trains the shared PPO policy (``warehouse_rl.sb3_shared``) on random maps, a new
 map drawn at every episode (default 10x10, 4 robots, obstacle density 0.1,
 the report's size and robot count),
 then plays greedy episodes on held-out random maps of the same kind, made with
@@ -38,17 +38,17 @@ import time
 import numpy as np
 
 import warehouse_env
-from trainers.common import play_episode
-from trainers.sb3_shared import (
+from warehouse_env.config import WarehouseConfig
+from warehouse_env.core import shortest_distances
+from warehouse_env.planning import upper_bound
+from warehouse_rl.common import play_episode
+from warehouse_rl.sb3_shared import (
     DISTANCES,
     SharedPolicyLearner,
     SharedPPOConfig,
     SharedPPOLearner,
     evaluate_policy,
 )
-from warehouse_env.config import WarehouseConfig
-from warehouse_env.core import shortest_distances
-from warehouse_env.planning import upper_bound
 
 HELD_OUT_SEED = 1_000_000
 """Held-out map ``j`` is ``WarehouseConfig.random(..., seed=HELD_OUT_SEED + j)``."""

@@ -242,7 +242,7 @@ def test_sweep_with_another_grid_does_not_replace_the_first(tmp_path):
 def test_evaluate_writes_the_first_episode_as_a_gif_and_never_over_one(q_run, tmp_path):
     from PIL import Image
 
-    from trainers.common import read_log
+    from warehouse_rl.common import read_log
 
     out, gif, page = tmp_path / "eval", tmp_path / "episode.gif", tmp_path / "episode.html"
     cli("evaluate", "--run", q_run, "--out", out, "--gif", gif, "--html", page, check_ok=True)

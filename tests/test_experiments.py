@@ -11,10 +11,10 @@ import math
 
 import pytest
 
-from trainers import analysis
-from trainers.cli import main
-from trainers.common import EpisodeLog, read_log
 from warehouse_env import WarehouseConfig, paper_case
+from warehouse_rl import analysis
+from warehouse_rl.cli import main
+from warehouse_rl.common import EpisodeLog, read_log
 
 
 def write_log(path, returns_by_agent, moves=20, collisions=None):
@@ -103,7 +103,7 @@ def test_table_iv_puts_ours_beside_the_report(tmp_path):
 
 
 def test_both_trainers_run_each_warehouse_once():
-    from trainers.commands.reproduce import run_plan
+    from warehouse_rl.commands.reproduce import run_plan
 
     plan = run_plan([1, 2, 3, 4, 5], "both")
     assert plan == [(1, "q"), (1, "dqn"), (2, "q"), (3, "dqn"), (4, "dqn"), (4, "q"), (5, "dqn"), (5, "q")]

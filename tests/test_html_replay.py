@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 import warehouse_env
-from trainers.commands.animation import episode_frames
-from trainers.commands.replay_html import write_episode_html
 from warehouse_env.planning import optimal_plan
+from warehouse_rl.commands.animation import episode_frames
+from warehouse_rl.commands.replay_html import write_episode_html
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 

@@ -17,24 +17,24 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3.common.vec_env import VecCheckNan, VecEnv, VecMonitor  # noqa: E402
 
 import warehouse_env  # noqa: E402
-from trainers.cli import main as cli_main  # noqa: E402
-from trainers.common import COLUMNS, play_episode, read_log  # noqa: E402
-from trainers.sb3_shared import (  # noqa: E402
+from warehouse_env.config import WarehouseConfig  # noqa: E402
+from warehouse_env.core import shortest_distances  # noqa: E402
+from warehouse_rl.cli import main as cli_main  # noqa: E402
+from warehouse_rl.common import COLUMNS, play_episode, read_log  # noqa: E402
+from warehouse_rl.sb3_shared import (  # noqa: E402
     SharedDQNConfig,
     SharedDQNLearner,
     SharedPPOConfig,
     SharedPPOLearner,
     evaluate_policy,
 )
-from trainers.vec_env import (  # noqa: E402
+from warehouse_rl.vec_env import (  # noqa: E402
     DeliveryPotential,
     EgocentricExtractor,
     SharedPolicyVecEnv,
     free_moves,
     grid_distances,
 )
-from warehouse_env.config import WarehouseConfig  # noqa: E402
-from warehouse_env.core import shortest_distances  # noqa: E402
 
 RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
 

@@ -11,11 +11,11 @@ from gymnasium import spaces
 from pettingzoo.utils import BaseWrapper
 
 import warehouse_env
-from trainers import presets
-from trainers.common import COLUMNS, read_log
-from trainers.dqn import DQNConfig, DQNLearner
-from trainers.registry import ALGORITHMS
-from trainers.tabular_q import QConfig, QLearner
+from warehouse_rl import presets
+from warehouse_rl.common import COLUMNS, read_log
+from warehouse_rl.dqn import DQNConfig, DQNLearner
+from warehouse_rl.registry import ALGORITHMS
+from warehouse_rl.tabular_q import QConfig, QLearner
 
 pytest.importorskip("torch")
 

@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import warehouse_env
-from trainers.cli import build_parser, main
-from trainers.common import COLUMNS, read_log
-from trainers.dqn import DQNLearner
-from trainers.registry import ALGORITHMS
 from warehouse_env import paper_case
+from warehouse_rl.cli import build_parser, main
+from warehouse_rl.common import COLUMNS, read_log
+from warehouse_rl.dqn import DQNLearner
+from warehouse_rl.registry import ALGORITHMS
 
 
 def train(out, *extra):

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import warehouse_env
-from trainers.common import read_log
-from trainers.dqn import ADAM_BETAS, ADAM_EPS, DQNConfig, DQNLearner
+from warehouse_rl.common import read_log
+from warehouse_rl.dqn import ADAM_BETAS, ADAM_EPS, DQNConfig, DQNLearner
 
 torch = pytest.importorskip("torch")
 

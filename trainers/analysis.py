@@ -1,7 +1,7 @@
 """Results of training runs: last-window means per agent, spread over seeds, the optimum, Table IV, figures.
 
 Everything here works on plain data: the rows of ``episodes.csv``
-(:func:`trainers.common.read_log`) and the JSON-ready summaries built from
+(:func:`warehouse_rl.common.read_log`) and the JSON-ready summaries built from
 them, so a table or a figure can be rebuilt from files without training again.
 matplotlib is imported lazily (Agg backend) by the plotting functions only.
 """
@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from trainers.files import save_figure
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import shortest_distances
 from warehouse_env.planning import optimal_plan
+from warehouse_rl.files import save_figure
 
 METRICS = ("return", "moves", "collisions")
 """The per-agent metrics of Table IV, named as the columns of ``episodes.csv``."""
@@ -27,7 +27,7 @@ METRIC_TITLES = {"return": "reward", "moves": "moves", "collisions": "collisions
 """How the report's Table IV names each metric (it says "steps" for moves)."""
 
 CASE_ALGORITHMS = {1: "q", 2: "q", 3: "dqn", 4: "dqn", 5: "dqn"}
-"""The trainer of each of the report's cases (Table III), as named in ``trainers.registry``."""
+"""The trainer of each of the report's cases (Table III), as named in ``warehouse_rl.registry``."""
 
 SAME_WAREHOUSE = {2: 3, 3: 2}
 """Cases 2 and 3 are the same warehouse (2 robots, 4 obstacles) with different trainers."""

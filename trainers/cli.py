@@ -1,6 +1,6 @@
 """The ``warehouse-rl`` command line.
 
-Each command lives in its own module under ``trainers.commands`` with a
+Each command lives in its own module under ``warehouse_rl.commands`` with a
 ``register(subparsers)`` function that adds its sub-parser and sets
 ``func`` (called with the parsed arguments) as the parser default.
 """
@@ -13,12 +13,12 @@ import os
 import re
 import sys
 
-from trainers.runs import Stopped
+from warehouse_rl.runs import Stopped
 
 COMMAND_MODULES = (
     "plan", "reproduce", "sweep", "train", "evaluate",
 )
-"""Modules (under ``trainers.commands``) that register a sub-command, in help order."""
+"""Modules (under ``warehouse_rl.commands``) that register a sub-command, in help order."""
 
 
 def plain(text: str) -> str:
@@ -58,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
-        importlib.import_module(f"trainers.commands.{name}").register(subparsers)
+        importlib.import_module(f"warehouse_rl.commands.{name}").register(subparsers)
     return parser
 
 

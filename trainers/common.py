@@ -128,8 +128,8 @@ def read_log(path: str | Path) -> list[dict]:
 
 
 def write_log(path: str | Path, rows: Iterable[dict]) -> None:
-    """Write a whole ``episodes.csv`` at once, atomically (see :func:`trainers.files.atomic_file`)."""
-    from trainers.files import atomic_file
+    """Write a whole ``episodes.csv`` at once, atomically (see :func:`warehouse_rl.files.atomic_file`)."""
+    from warehouse_rl.files import atomic_file
 
     with atomic_file(path, "w") as f:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)

@@ -41,8 +41,8 @@ from typing import Literal
 
 import numpy as np
 
-from trainers.files import atomic_file
-from trainers.independent import (
+from warehouse_rl.files import atomic_file
+from warehouse_rl.independent import (
     UNREADABLE,
     CheckpointError,
     IndependentLearner,

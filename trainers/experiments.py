@@ -2,7 +2,7 @@
 
 ``warehouse-rl reproduce``, ``warehouse-rl sweep`` and the scaling study
 describe each run as a :class:`RunSpec` and hand the list to :func:`run_all`.
-Each run trains one learner from ``trainers.registry`` with its own seed, logs
+Each run trains one learner from ``warehouse_rl.registry`` with its own seed, logs
 every episode to ``<out>/episodes.csv`` and ends with a greedy evaluation.
 Workers are started with ``spawn`` and one torch thread each, so ``jobs``
 processes use ``jobs`` cores.
@@ -21,10 +21,11 @@ from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 
-from trainers.analysis import episodes_to_reach, last_window_means
-from trainers.common import read_log, require
-from trainers.files import write_text
-from trainers.runs import (
+from warehouse_env.config import WarehouseConfig
+from warehouse_rl.analysis import episodes_to_reach, last_window_means
+from warehouse_rl.common import read_log, require
+from warehouse_rl.files import write_text
+from warehouse_rl.runs import (
     DEFAULT_CHECKPOINT_EVERY,
     Stopped,
     StopRequest,
@@ -33,7 +34,6 @@ from trainers.runs import (
     resume_learner,
     train_to,
 )
-from warehouse_env.config import WarehouseConfig
 
 
 @dataclass(frozen=True)
@@ -41,7 +41,7 @@ class RunSpec:
     """One training run: which learner, on which warehouse, for how long, logged where."""
 
     algorithm: str
-    """A key of ``trainers.registry.ALGORITHMS``."""
+    """A key of ``warehouse_rl.registry.ALGORITHMS``."""
     env_config: WarehouseConfig
     """The warehouse to train in."""
     learner_config: object
@@ -129,8 +129,8 @@ def run_one(spec: RunSpec, resume: bool = False) -> dict | None:
     rows of :meth:`evaluate` (one per agent and evaluation episode).
     ``resume``: continue from the checkpoint in the run's folder, if any.
     """
-    from trainers.registry import ALGORITHMS
     from warehouse_env import env as make_env
+    from warehouse_rl.registry import ALGORITHMS
 
     if _should_stop():
         return None

@@ -38,7 +38,7 @@ from typing import Literal
 import numpy as np
 from gymnasium import spaces
 
-from trainers.common import EpisodeLog, EpisodeStats
+from warehouse_rl.common import EpisodeLog, EpisodeStats
 
 EPSILON_SCHEDULES = ("step", "episode")
 
@@ -247,7 +247,7 @@ class IndependentLearner:
         """Train for ``episodes`` more episodes; returns ``self``, so it can be called again to continue.
 
         ``log``: path of an ``episodes.csv`` (one row per episode and agent,
-        columns ``trainers.common.COLUMNS``), appended to when this learner has
+        columns ``warehouse_rl.common.COLUMNS``), appended to when this learner has
         trained before. ``progress``: a tqdm bar with the mean return over the
         last 100 episodes and the mean epsilon. ``tensorboard``: a directory
         for TensorBoard scalars (needs the ``tensorboard`` package).
@@ -332,7 +332,7 @@ class IndependentLearner:
 
     # -------------------------------------------------------------- evaluation
     def evaluate(self, episodes: int = 1, seed: int | None = None) -> list[dict]:
-        """Greedy episodes, no learning, no exploration; rows with ``trainers.common.COLUMNS``.
+        """Greedy episodes, no learning, no exploration; rows with ``warehouse_rl.common.COLUMNS``.
 
         ``seed`` seeds the env's first evaluation episode (None: the env's
         stream goes on). The training stream is restored by the next
@@ -382,7 +382,7 @@ class IndependentLearner:
             raise CheckpointError(
                 f"{path} is not a {cls.algorithm} checkpoint of warehouse-rl (found format="
                 f"{state.get('format')!r}, algorithm={state.get('algorithm')!r}); use the learner "
-                "class that wrote it (trainers.registry.ALGORITHMS)"
+                "class that wrote it (warehouse_rl.registry.ALGORITHMS)"
             )
         config = cls.Config(**json.loads(state["config"]))
         learner = cls(env, config, seed=int(state["seed"]))

@@ -32,10 +32,10 @@ class _Learners(Mapping):
 
 
 ALGORITHMS = _Learners({
-    "q": "trainers.tabular_q:QLearner",
-    "dqn": "trainers.dqn:DQNLearner",
-    "ppo-shared": "trainers.sb3_shared:SharedPPOLearner",
-    "dqn-shared": "trainers.sb3_shared:SharedDQNLearner",
+    "q": "warehouse_rl.tabular_q:QLearner",
+    "dqn": "warehouse_rl.dqn:DQNLearner",
+    "ppo-shared": "warehouse_rl.sb3_shared:SharedPPOLearner",
+    "dqn-shared": "warehouse_rl.sb3_shared:SharedDQNLearner",
 })
 """Learner classes by ``--algo`` name."""
 

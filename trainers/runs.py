@@ -28,8 +28,8 @@ import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from trainers.common import COLUMNS
-from trainers.files import atomic_file
+from warehouse_rl.common import COLUMNS
+from warehouse_rl.files import atomic_file
 
 DEFAULT_CHECKPOINT_EVERY = 100
 """Episodes between the checkpoints of a training run (the ``--checkpoint-every`` default)."""

@@ -2,13 +2,13 @@
 
 Training runs on the PettingZoo parallel env with the ``"channels"``
 observation, whose fourth plane is the robot's own delivery point, so one
-policy can serve every robot. :class:`~trainers.vec_env.SharedPolicyVecEnv`
+policy can serve every robot. :class:`~warehouse_rl.vec_env.SharedPolicyVecEnv`
 turns ``n_envs`` env copies into one SB3 ``VecEnv`` slot per robot per copy;
 :class:`SharedPPOLearner` (``--algo ppo-shared``) trains it with PPO,
 :class:`SharedDQNLearner` (``dqn-shared``, from Python only: it needs a ``timesteps`` budget) with DQN.
 
 The policy's features are egocentric
-(:class:`~trainers.vec_env.EgocentricExtractor`): the planes are re-centred on
+(:class:`~warehouse_rl.vec_env.EgocentricExtractor`): the planes are re-centred on
 the acting robot and joined with the offset to its delivery point, so what the
 policy learns about "shelf to my right, goal up and to the left" carries over
 to maps it never saw.
@@ -22,7 +22,7 @@ Budgets: ``learn(episodes)`` trains until that many more env-copy episodes
 have ended (the unit of the other trainers; the step size then decays
 linearly to 0 over those episodes), ``learn(timesteps=N)`` for ``N`` more slot
 steps. Evaluation plays the AEC env with greedy actions through
-:func:`trainers.common.play_episode`, so its rows and ``episodes.csv`` have
+:func:`warehouse_rl.common.play_episode`, so its rows and ``episodes.csv`` have
 the other trainers' columns. SB3 and torch are imported only when a learner
 is built (the ``sb3`` extra).
 """
@@ -41,9 +41,10 @@ from typing import Literal
 import numpy as np
 
 import warehouse_env
-from trainers.common import EpisodeLog, play_episode
-from trainers.files import atomic_file
-from trainers.independent import (
+from warehouse_env.config import WarehouseConfig
+from warehouse_rl.common import EpisodeLog, play_episode
+from warehouse_rl.files import atomic_file
+from warehouse_rl.independent import (
     UNREADABLE,
     CheckpointError,
     IndependentLearner,
@@ -51,7 +52,6 @@ from trainers.independent import (
     check_int,
     check_number,
 )
-from warehouse_env.config import WarehouseConfig
 
 Distances = Literal["none", "shelves", "shelves+robots"]
 DISTANCES = typing.get_args(Distances)
@@ -85,20 +85,20 @@ class SharedConfig:
     """Minibatch size."""
     distances: Distances = "none"
     """Add the moves to the delivery point, computed from the observation, to
-    the policy's features (:class:`~trainers.vec_env.EgocentricExtractor`):
+    the policy's features (:class:`~warehouse_rl.vec_env.EgocentricExtractor`):
     ``"shelves"`` around the shelves, ``"shelves+robots"`` around the other
     robots too; what a planner would tell each robot. ``"none"``: the policy
     sees only the map around it and must learn to find paths itself."""
     mask_blocked: bool = False
     """Never choose a move that the observation shows is blocked (off the
-    grid, into a shelf or into another robot; :func:`~trainers.vec_env.free_moves`),
+    grid, into a shelf or into another robot; :func:`~warehouse_rl.vec_env.free_moves`),
     in training and in ``predict``: PPO becomes sb3-contrib's ``MaskablePPO``.
     PPO only (SB3's DQN has no masks)."""
     shaping: float = 0.5
     """Reward shaping during training: each move earns ``phi(s') - phi(s)`` on
     top of the env's reward, with ``phi`` minus ``shaping`` times the moves left
     to the delivery point around the shelves
-    (:class:`~trainers.vec_env.DeliveryPotential`): ``+shaping`` for a move
+    (:class:`~warehouse_rl.vec_env.DeliveryPotential`): ``+shaping`` for a move
     closer, ``-shaping`` for one away, 0 for a blocked one. Episode logs keep the
     env's rewards. 0: off. See docs/shared_policy.md for why the difference is
     not discounted."""
@@ -242,7 +242,7 @@ class SharedPolicyLearner:
     def __init__(self, env, config: SharedConfig | None = None, *, seed: int = 0):
         import torch
 
-        from trainers.vec_env import DeliveryPotential, SharedPolicyVecEnv, free_moves
+        from warehouse_rl.vec_env import DeliveryPotential, SharedPolicyVecEnv, free_moves
 
         config = self.Config() if config is None else config
         if not isinstance(config, self.Config):
@@ -269,7 +269,7 @@ class SharedPolicyLearner:
     """Build a learner from a flat mapping of config fields (as the independent learners do)."""
 
     def _policy_kwargs(self) -> dict:
-        from trainers.vec_env import EgocentricExtractor
+        from warehouse_rl.vec_env import EgocentricExtractor
 
         return {
             "features_extractor_class": EgocentricExtractor,
@@ -344,7 +344,7 @@ class SharedPolicyLearner:
         the policy's distribution (False; PPO's own way of acting, drawn with
         torch's generator, which :meth:`seed_sampling` seeds). SB3's DQN has no
         distribution to draw from: ``dqn-shared`` accepts only True. With
-        ``mask_blocked`` the action is drawn among :func:`~trainers.vec_env.free_moves`
+        ``mask_blocked`` the action is drawn among :func:`~warehouse_rl.vec_env.free_moves`
         (``self.model.predict`` called directly, without ``action_masks=``, is not masked).
         """
         shape = self.venv.observation_space.shape
@@ -371,7 +371,7 @@ class SharedPolicyLearner:
         torch.manual_seed(seed)
 
     def evaluate(self, episodes: int = 1, seed: int | None = None) -> list[dict]:
-        """Greedy AEC episodes, no learning; rows with ``trainers.common.COLUMNS``.
+        """Greedy AEC episodes, no learning; rows with ``warehouse_rl.common.COLUMNS``.
 
         ``seed`` seeds the env's first evaluation episode (None: its stream
         goes on; only random maps make episodes differ).

@@ -4,7 +4,7 @@ Each agent's table maps its observation (the bytes of the observation array)
 to one value per action. A state is added when the agent first meets it,
 with values drawn as ``init`` says (the report: random values). After each
 completed transition ``(s, a, r, s')`` of an agent (see
-``trainers.independent``):
+``warehouse_rl.independent``):
 
     Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))
 
@@ -21,8 +21,8 @@ from typing import Literal
 
 import numpy as np
 
-from trainers.files import atomic_file
-from trainers.independent import (
+from warehouse_rl.files import atomic_file
+from warehouse_rl.independent import (
     UNREADABLE,
     CheckpointError,
     IndependentLearner,

@@ -34,7 +34,7 @@ seed ``s + k`` at the next :meth:`reset`; later resets continue each copy's own
 generator, so one seed fixes every map, start and trajectory.
 
 Every finished copy episode is kept as a list of
-:class:`~trainers.common.AgentEpisode` in :attr:`finished` (oldest first) for
+:class:`~warehouse_rl.common.AgentEpisode` in :attr:`finished` (oldest first) for
 the caller to drain, in copy order, so episode logs are deterministic too.
 
 :class:`EgocentricExtractor` is the policy's SB3 features extractor for the
@@ -51,9 +51,9 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import VecEnv
 
-from trainers.common import AgentEpisode
-from trainers.sb3_shared import DISTANCES
 from warehouse_env.core import DELTAS, open_moves, shortest_distances
+from warehouse_rl.common import AgentEpisode
+from warehouse_rl.sb3_shared import DISTANCES
 
 
 class SharedPolicyVecEnv(VecEnv):

@@ -66,8 +66,8 @@ def episode_frames(env, choose: Callable[[str, object], int], seed: int | None) 
 
 def write_episode_gif(records: list[dict], path: Path, agents: list[str]) -> Path:
     """Write :func:`episode_frames`' records to ``path`` as an animated GIF (atomically)."""
-    from trainers.files import atomic_file
     from warehouse_env.render import CELL_PIXELS as cell
+    from warehouse_rl.files import atomic_file
 
     image_cls, draw_cls = _pillow()
     images = []

@@ -12,16 +12,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from trainers.commands.helpers import check_new_file, make_env, optimum, summary
-from trainers.commands.train import CONFIG_FILE, LOG_FILE
+from warehouse_rl.commands.helpers import check_new_file, make_env, optimum, summary
+from warehouse_rl.commands.train import CONFIG_FILE, LOG_FILE
 
 
 def evaluate(args: argparse.Namespace) -> int:
     """Greedy episodes of a trained run, without learning; write their rows to ``--out``."""
-    from trainers.common import write_log
-    from trainers.independent import check_int
-    from trainers.registry import learner_class
-    from trainers.runs import check_folder, read_run_config, refuse_existing
+    from warehouse_rl.common import write_log
+    from warehouse_rl.independent import check_int
+    from warehouse_rl.registry import learner_class
+    from warehouse_rl.runs import check_folder, read_run_config, refuse_existing
 
     check_int("--episodes", args.episodes, minimum=1)
     run = check_folder(args.run, "--run")
@@ -54,8 +54,8 @@ def _write_replays(learner, saved: dict, args: argparse.Namespace) -> None:
     import dataclasses
 
     import warehouse_env
-    from trainers.commands.animation import episode_frames, write_episode_gif
-    from trainers.commands.replay_html import write_episode_html
+    from warehouse_rl.commands.animation import episode_frames, write_episode_gif
+    from warehouse_rl.commands.replay_html import write_episode_html
 
     shared = getattr(learner, "env_config", None)  # the shared policies see their own "channels" view
     env = warehouse_env.env(dataclasses.replace(shared, render_mode="rgb_array")) if shared is not None else \

@@ -13,12 +13,12 @@ import dataclasses
 import time
 from pathlib import Path
 
-from trainers.commands.helpers import check_new_file, plural
 from warehouse_env import WarehouseConfig, paper_case
 from warehouse_env.config import FINISHED_MODES
 from warehouse_env.core import ACTION_NAMES
 from warehouse_env.env import WarehouseEnv
 from warehouse_env.planning import Plan, feasible_plan, optimal_plan, replay, upper_bound
+from warehouse_rl.commands.helpers import check_new_file, plural
 
 
 def register(subparsers) -> None:
@@ -161,8 +161,8 @@ def by_cycle(plan: Plan) -> list[list[tuple[str, int]]]:
 
 def write_replays(config: WarehouseConfig, plan: Plan, args: argparse.Namespace) -> None:
     """The plan played through the env, one frame per cycle: as an animated GIF and/or an HTML replay."""
-    from trainers.commands.animation import episode_frames, write_episode_gif
-    from trainers.commands.replay_html import write_episode_html
+    from warehouse_rl.commands.animation import episode_frames, write_episode_gif
+    from warehouse_rl.commands.replay_html import write_episode_html
 
     actions = iter(plan.actions)
     records = episode_frames(WarehouseEnv(config, render_mode="rgb_array"), lambda agent, obs: next(actions),

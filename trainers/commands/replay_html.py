@@ -78,8 +78,8 @@ go(start ? Number(start[1]) : 0);
 
 
 def write_episode_html(records: list[dict], path: Path, *, config, title: str, frame_ms: int = 400) -> Path:
-    """Write :func:`~trainers.commands.animation.episode_frames`' records as a self-contained HTML replay."""
-    from trainers.files import write_text
+    """Write :func:`~warehouse_rl.commands.animation.episode_frames`' records as a self-contained HTML replay."""
+    from warehouse_rl.files import write_text
 
     episode = {
         "rows": config.rows, "cols": config.cols, "cell": CELL_PIXELS, "agents": list(config.agents),

@@ -22,16 +22,16 @@ import argparse
 import time
 from pathlib import Path
 
-from trainers.analysis import CASE_ALGORITHMS
-from trainers.experiments import RunSpec, check_jobs, claim_folders, run_all
-from trainers.presets import (
+from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig, paper_case
+from warehouse_rl.analysis import CASE_ALGORITHMS
+from warehouse_rl.experiments import RunSpec, check_jobs, claim_folders, run_all
+from warehouse_rl.presets import (
     PRESETS,
     learner_config,
     observation_defaults,
     preset_observation,
 )
-from trainers.summaries import case_summary, tables_only, write_comparison, write_outputs
-from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig, paper_case
+from warehouse_rl.summaries import case_summary, tables_only, write_comparison, write_outputs
 
 DEFAULT_SEEDS = 2
 """Seeds per case by default, few enough for the default run to take minutes on 2 cores (the
@@ -86,7 +86,7 @@ def run_plan(cases: list[int], trainer: str) -> list[tuple[int, str]]:
 
 
 def parse_presets(text: str) -> list[str]:
-    """``"paper,tuned"`` as ``["paper", "tuned"]``, each a preset of ``trainers.presets``."""
+    """``"paper,tuned"`` as ``["paper", "tuned"]``, each a preset of ``warehouse_rl.presets``."""
     names = [part.strip() for part in text.split(",") if part.strip()]
     unknown = [name for name in names if name not in PRESETS]
     if not names or unknown:

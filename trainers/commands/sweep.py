@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from trainers.analysis import optimum_returns, pyplot, reached_optimum, spread
-from trainers.commands.reproduce import add_run_options, check_run_options
-from trainers.experiments import RunSpec, claim_folders, run_all
-from trainers.files import atomic_file, save_figure, write_text
-from trainers.presets import learner_config, preset_observation
 from warehouse_env.config import paper_case
+from warehouse_rl.analysis import optimum_returns, pyplot, reached_optimum, spread
+from warehouse_rl.commands.reproduce import add_run_options, check_run_options
+from warehouse_rl.experiments import RunSpec, claim_folders, run_all
+from warehouse_rl.files import atomic_file, save_figure, write_text
+from warehouse_rl.presets import learner_config, preset_observation
 
 GOAL_FRACTION = 8.1 / 8.3
 """The goal drawn in the plot: a mean reward per agent of at least 8.1 where the optimum is 8.3."""

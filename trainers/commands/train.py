@@ -10,7 +10,7 @@ and at the end). A folder that already holds a run is refused unless
 
 Every field of the learner's config is an option (``--alpha``, ``--gamma``,
 ...); left out, it takes the value of ``--preset``: ``paper`` is the report's
-Table II, ``tuned`` our measured settings (``trainers.presets``).
+Table II, ``tuned`` our measured settings (``warehouse_rl.presets``).
 """
 
 from __future__ import annotations
@@ -21,9 +21,9 @@ import json
 import typing
 from pathlib import Path
 
-from trainers.commands.helpers import make_env, optimum, summary
-from trainers.common import require
-from trainers.runs import DEFAULT_CHECKPOINT_EVERY
+from warehouse_rl.commands.helpers import make_env, optimum, summary
+from warehouse_rl.common import require
+from warehouse_rl.runs import DEFAULT_CHECKPOINT_EVERY
 
 CONFIG_FILE = "config.json"
 LOG_FILE = "episodes.csv"
@@ -33,8 +33,8 @@ RUN_DEFAULTS = {"algo": "dqn", "case": 5, "seed": 0, "preset": "paper", "reward_
 
 def _option_fields() -> dict[str, dict]:
     """Every config field of every registered learner: its type, choices, help, and which learners use it."""
-    from trainers.independent import field_docs
-    from trainers.registry import ALGORITHMS
+    from warehouse_rl.independent import field_docs
+    from warehouse_rl.registry import ALGORITHMS
 
     fields: dict[str, dict] = {}
     for name in ALGORITHMS:
@@ -84,8 +84,8 @@ def _overrides(args: argparse.Namespace) -> dict:
 
 def _learner_options(algorithm: str, preset: str, overrides: dict) -> dict:
     """The preset's fields with the command line's on top, checked against the algorithm's config."""
-    from trainers import presets
-    from trainers.registry import learner_class
+    from warehouse_rl import presets
+    from warehouse_rl.registry import learner_class
 
     known = {f.name for f in dataclasses.fields(learner_class(algorithm).Config)}
     foreign = sorted(set(overrides) - known)
@@ -119,11 +119,11 @@ def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) ->
 
 def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
-    from trainers.common import read_log
-    from trainers.files import write_text
-    from trainers.independent import check_int, tensorboard_writer_class
-    from trainers.registry import learner_class
-    from trainers.runs import (
+    from warehouse_rl.common import read_log
+    from warehouse_rl.files import write_text
+    from warehouse_rl.independent import check_int, tensorboard_writer_class
+    from warehouse_rl.registry import learner_class
+    from warehouse_rl.runs import (
         StopRequest,
         check_folder,
         read_run_config,
@@ -166,7 +166,7 @@ def train(args: argparse.Namespace) -> int:
         cls = learner_class(args.algo)
         check_int("--seed", args.seed, minimum=0)
         existing = refuse_existing(out, [LOG_FILE, CONFIG_FILE, "checkpoint.*"], force=args.force, resume=False)
-        from trainers.presets import preset_observation
+        from warehouse_rl.presets import preset_observation
 
         options = _learner_options(args.algo, args.preset, _overrides(args))
         args.observation = preset_observation(args.preset, args.algo, args.observation)
@@ -205,9 +205,9 @@ def train(args: argparse.Namespace) -> int:
 
 def register(subparsers) -> None:
     """Add the ``train`` sub-command."""
-    from trainers.presets import PRESETS, observation_defaults
-    from trainers.registry import ALGORITHMS
     from warehouse_env.config import OBSERVATION_MODES
+    from warehouse_rl.presets import PRESETS, observation_defaults
+    from warehouse_rl.registry import ALGORITHMS
 
     parser = subparsers.add_parser(
         "train", help="train one learner on one of the report's cases",
@@ -218,7 +218,7 @@ def register(subparsers) -> None:
                              f"obstacles, 5 four robots with obstacles (default: {RUN_DEFAULTS['case']})")
     trainable = tuple(name for name in ALGORITHMS if getattr(ALGORITHMS[name], "episode_budget", True))
     parser.add_argument("--algo", choices=trainable, default=None,
-                        help=f"the learner (trainers.registry): q independent tabular Q-learning, dqn independent "
+                        help=f"the learner (warehouse_rl.registry): q independent tabular Q-learning, dqn independent "
                              "DQN (docs/trainers.md); the -shared ones train one Stable-Baselines3 policy for all "
                              f"robots (docs/shared_policy.md) (default: {RUN_DEFAULTS['algo']})")
     parser.add_argument("--episodes", type=int, default=None,
