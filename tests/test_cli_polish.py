@@ -58,3 +58,21 @@ def test_the_summary_says_the_window_it_used(tmp_path):
                  "--out", str(tmp_path / "run"))
     assert result.returncode == 0, result.stderr
     assert "means over the last 3 episodes" in result.stdout
+
+
+def test_figures_name_the_robots_as_the_env_does(monkeypatch, tmp_path):
+    from warehouse_rl import analysis, comparison
+
+    rows = [{"agent": f"robot_{i}", "episode": e, "return": float(e + i)} for e in range(1, 121) for i in range(2)]
+    legends = []
+
+    def keep_legend(fig, path):
+        legends.extend(text.get_text() for ax in fig.axes if ax.get_legend() for text in ax.get_legend().get_texts())
+        analysis.pyplot().close(fig)
+
+    monkeypatch.setattr(analysis, "finish_figure", keep_legend)
+    monkeypatch.setattr(comparison, "finish_figure", keep_legend)
+    analysis.plot_cumulative([rows], tmp_path / "a.png", title="case 2")
+    comparison.plot_side_by_side({"paper": [rows]}, tmp_path / "b.png", title="case 2", report=(-1.9, -3.5))
+    assert legends == ["robot_0", "robot_1", "robot_0", "report, robot_0: -1.9/episode", "robot_1",
+                       "report, robot_1: -3.5/episode"]

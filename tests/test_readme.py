@@ -77,3 +77,18 @@ def test_preset_drawing_matches_the_env(case, drawing):
 def test_every_config_field_is_in_the_docs_table_with_its_default(field):
     row = f"| `{field.name}` | `{field.default!r}` |"
     assert row in (ROOT / "docs/environment.md").read_text(), f"docs/environment.md lacks the row {row}"
+
+
+def test_the_sixteen_by_sixteen_gif_is_what_its_command_makes(tmp_path):
+    import subprocess
+    import sys
+
+    readme = (ROOT / "README.md").read_text()
+    command = "warehouse-rl plan --map docs/maps/aisles16.txt --gif aisles16.gif"
+    assert f"(Made by `{command}`" in readme and "(docs/figures/aisles16_plan.gif)" in readme
+    exe = str(Path(sys.executable).with_name("warehouse-rl"))
+    out = subprocess.run([exe, "plan", "--map", str(ROOT / "docs/maps/aisles16.txt"), "--no-frames", "--gif",
+                          str(tmp_path / "aisles16.gif")], capture_output=True, text=True, check=True).stdout
+    assert "optimum: 62.40 (proven optimal" in out and "feasible plan (prioritised planning): 62.20" in out
+    assert "62.40 in all, where planning one robot after another gets 62.20" in readme
+    assert (tmp_path / "aisles16.gif").read_bytes() == (ROOT / "docs/figures/aisles16_plan.gif").read_bytes()

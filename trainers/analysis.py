@@ -267,11 +267,11 @@ def plot_cumulative(
     curves = [cumulative_returns(rows) for rows in logs]
     agents = list(curves[0])
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    for k, agent in enumerate(agents):
+    for agent in agents:
         length = min(len(c[agent]) for c in curves)
         stack = np.stack([c[agent][:length] for c in curves])
         episodes = np.arange(1, length + 1)
-        line = ax.plot(episodes, stack.mean(axis=0), label=f"Agent {k + 1}")[0]
+        line = ax.plot(episodes, stack.mean(axis=0), label=agent)[0]
         if len(curves) > 1:
             ax.fill_between(episodes, stack.min(axis=0), stack.max(axis=0), color=line.get_color(), alpha=0.2)
     if optimum is not None:

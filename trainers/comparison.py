@@ -122,12 +122,12 @@ def plot_side_by_side(logs: Mapping[str, Sequence[Sequence[Mapping]]], path: str
         for k, agent in enumerate(curves[0]):
             length = min(len(c[agent]) for c in curves)
             mean = np.mean([c[agent][:length] for c in curves], axis=0)
-            line = ax.plot(np.arange(1, length + 1), mean, label=f"Agent {k + 1}")[0]
+            line = ax.plot(np.arange(1, length + 1), mean, label=agent)[0]
             if k < len(report) and length > window:
                 start = length - window
                 ends = np.array([start, length])
                 ax.plot(ends, mean[start - 1] + report[k] * (ends - start), ":", color=line.get_color(),
-                        linewidth=2.5, label=f"report, agent {k + 1}: {report[k]:g}/episode")
+                        linewidth=2.5, label=f"report, {agent}: {report[k]:g}/episode")
         seeds = f", {len(runs)} seed{'s' * (len(runs) > 1)}"
         ax.set_title(f"{preset}: {PRESET_TITLES.get(preset, preset)}{seeds}", fontsize=9)
         ax.set_xlabel("Episode")
