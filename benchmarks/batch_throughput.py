@@ -28,26 +28,51 @@ with the other two modes and the action mask (so every kernel has run), with a
 cold numba cache (an empty ``NUMBA_CACHE_DIR``: compilation), then again (the
 cache on disk), and with the numpy backend; wall-clock seconds, CPU in brackets.
 
-Comparisons with POGEMA's and jumanji's batch forms are out of scope here
-(``benchmarks/env_throughput.py`` compares the AEC env with POGEMA and rware).
+Then the peers, measured in the same run, each in its own virtual environment
+(created on first use under ``.bench_venvs/`` by ``benchmarks/env_throughput.py``'s
+``peer_python``) through a worker process (``benchmarks/_peers/``):
 
-Run: ``python benchmarks/batch_throughput.py [--seconds S] [--quick] [--max-gb G]``.
+* ``POGEMA``: POGEMA's native multi-agent env (``pogema_v0(GridConfig(size=S,
+  num_agents=N))``, its own obstacles at density 0.3 and 64-step horizon), one env: POGEMA
+  has no batched form, so its figure does not depend on K; measured once per size;
+* ``jumanji``: jumanji's ``RobotWarehouse`` (``jumanji.make("RobotWarehouse-v0")``
+  with the ``RandomGenerator`` layout of ``JUMANJI``) in its ``VmapAutoResetWrapper``
+  (``jax.vmap`` over K, auto-reset), a compiled ``jax.lax.scan`` over steps, on the CPU, for
+  K up to ``--peer-max-k``; its compile time is printed apart, not in the rate.
+
+The last table gives, per size and K, the ``vector`` rate of the last backend
+(numba where installed) and its ratios to POGEMA and to jumanji, and what limits
+it: ``obs GB/s`` (the observation bytes that rate writes) beside ``fill GB/s``,
+the rate at which ``ndarray.fill`` writes a buffer as big as one cycle's
+observations (the memory's write speed at that size), and ``obs share``, the
+part of the step's time that writing the observations at that speed would take.
+``--skip-peers`` leaves the peers out (no virtual environments, no network).
+
+Run: ``python benchmarks/batch_throughput.py [--seconds S] [--quick] [--max-gb G] [--skip-peers]
+[--peer-max-k K]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import subprocess
 import sys
 import tempfile
 import time
 from importlib.util import find_spec
+from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 import warehouse_env
 from warehouse_env import WarehouseConfig, batch, paper_case
+
+if str(Path(__file__).resolve().parent) not in sys.path:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+from env_throughput import PeerWorker, cases, peer_python, warmup_for  # noqa: E402
 
 SIZES = {
     "10x10x4": lambda: paper_case(5),
@@ -56,6 +81,19 @@ SIZES = {
 }
 BATCHES = (1, 64, 1024, 8192)
 BACKENDS = ("numpy", "numba") if find_spec("numba") is not None else ("numpy",)
+JUMANJI = {
+    "10x10x4": {"shelf_rows": 1, "column_height": 7, "shelf_columns": 3, "num_agents": 4, "request_queue_size": 4},
+    "32x32x16": {"shelf_rows": 3, "column_height": 9, "shelf_columns": 11, "num_agents": 16,
+                 "request_queue_size": 16},
+    "64x64x64": {"shelf_rows": 7, "column_height": 8, "shelf_columns": 21, "num_agents": 64,
+                 "request_queue_size": 64},
+}
+"""jumanji's ``RandomGenerator`` layout nearest each size: grids (rows x cols, ``((column_height + 1) *
+shelf_rows + 2) x (3 * shelf_columns + 1)``) of 10x10, 32x34 and 65x64 (the rware layouts of
+``env_throughput``), a request queue as long as the robots, sensor range 1."""
+PEER_SEED = 0
+GOAL = ("10x10x4", 1024, 250.0)
+"""The goal: at K = 1024 on 10x10x4, ``vector`` at least 250x POGEMA native."""
 START = """
 import time
 import numpy as np
@@ -157,15 +195,71 @@ def vector_rate(vec, seconds: float) -> float:
     return timed(cycle, int, seconds)
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=1.0, help="CPU seconds per figure")
-    parser.add_argument("--quick", action="store_true", help="10x10x4 only, K up to 1024, 0.3 s per figure")
-    parser.add_argument("--max-gb", type=float, default=4.0, help="skip batches whose arrays need more")
-    args = parser.parse_args()
-    seconds = 0.3 if args.quick else args.seconds
-    sizes = ["10x10x4"] if args.quick else list(SIZES)
-    batches = BATCHES[:3] if args.quick else BATCHES
+@contextlib.contextmanager
+def peer_workers(skip: bool):
+    """POGEMA's and jumanji's workers by name, their venvs set up first (none with ``skip``); closed on exit."""
+    with contextlib.ExitStack() as stack:
+        workers = {}
+        for name in () if skip else ("pogema", "jumanji"):
+            python = peer_python(name)
+            workers[name] = PeerWorker(name, python, stack.enter_context(tempfile.TemporaryFile(mode="w+")))
+            stack.callback(workers[name].close)
+        yield workers
+
+
+def pogema_rate(workers: dict, size: str, seconds: float) -> float:
+    """POGEMA's native env at ``size`` (one env): agent-steps per CPU second of its worker."""
+    case = next(c for c in cases() if c.name == size)
+    results = workers["pogema"].measure(case, seconds, warmup_for(seconds), PEER_SEED)
+    return next(r["rate"] for r in results if r["column"] == "pogema-native")
+
+
+def jumanji_result(workers: dict, size: str, num_envs: int, seconds: float) -> dict:
+    """jumanji's RobotWarehouse, ``num_envs`` warehouses vmapped: the worker's result (rate, compile time)."""
+    case = SimpleNamespace(name=size, jumanji={**JUMANJI[size], "num_envs": num_envs})
+    return workers["jumanji"].measure(case, seconds, warmup_for(seconds), PEER_SEED)[0]
+
+
+def fill_gbps(nbytes: int, seconds: float) -> float:
+    """GB per CPU second that ``ndarray.fill`` writes into an ``nbytes`` buffer: the memory's write speed."""
+    buffer = np.empty(nbytes, dtype=np.int8)
+    return timed(lambda j: buffer.fill(j & 1), lambda _: nbytes, seconds) / 1e9
+
+
+def peer_table(rows: list[dict], backend: str) -> list[str]:
+    """The last table: ``vector`` against the peers, and its observation traffic against the memory's speed.
+
+    Each row has ``size``, ``num_envs``, ``vector`` (rate), ``obs_bytes`` (per robot-step), ``fill``
+    (GB/s), ``pogema`` (rate or None) and ``jumanji`` (the worker's result or None).
+    """
+    lines = [f"{'size':>9} {'K':>5} {f'vector {backend}':>14} {'POGEMA':>10} {'x POGEMA':>9} {'jumanji':>10} "
+             f"{'x jumanji':>9} {'compile s':>9} {'obs GB/s':>8} {'fill GB/s':>9} {'obs share':>9}"]
+    for row in rows:
+        pogema, jumanji, vector = row["pogema"], row["jumanji"], row["vector"]
+        obs = vector * row["obs_bytes"] / 1e9
+        peers = (f"{pogema:>10,.0f} {vector / pogema:>8.1f}x" if pogema else f"{'-':>10} {'-':>9}")
+        peers += (f" {jumanji['rate']:>10,.0f} {vector / jumanji['rate']:>8.1f}x {jumanji['compile_seconds']:>9.1f}"
+                  if jumanji else f" {'-':>10} {'-':>9} {'-':>9}")
+        lines.append(f"{row['size']:>9} {row['num_envs']:>5} {vector:>14,.0f} {peers} {obs:>8.2f} "
+                     f"{row['fill']:>9.2f} {obs / row['fill']:>8.0%}")
+    return lines
+
+
+def goal_line(rows: list[dict]) -> str:
+    """PASS/FAIL of ``GOAL`` on the table's rows (``not measured`` without POGEMA or that row)."""
+    size, num_envs, target = GOAL
+    row = next((r for r in rows if r["size"] == size and r["num_envs"] == num_envs and r["pogema"]), None)
+    name = f"vector / POGEMA native at K = {num_envs} on {size}"
+    if row is None:
+        return f"goal: {name} >= {target:g}x: not measured"
+    ratio = row["vector"] / row["pogema"]
+    return f"goal: {name} >= {target:g}x: {'PASS' if ratio >= target else 'FAIL'} ({ratio:.1f}x)"
+
+
+def measure_all(sizes: list[str], batches: tuple[int, ...], seconds: float, max_gb: float, peer_max_k: int,
+                workers: dict) -> list[dict]:
+    """Print the start-up and the main table; return the rows of the peer table (peers where ``workers``)."""
+    rows = []
     start_up()
     columns = "".join(f" {f'{part} {backend}':>19}" for part in ("core", "vector") for backend in BACKENDS)
     print(f"{'size':>9} {'K':>5} {'bytes/env':>10} {'obs B/step':>10}{columns} {'obs GB/s':>8}")
@@ -173,11 +267,12 @@ def main() -> None:
         config = SIZES[size]()
         aec = aec_rate(config, seconds)
         print(f"{size:>9} {'AEC':>5} {'':>10} {'':>10} {aec:>14,.0f}  (the 1.0x of this size)")
+        pogema = pogema_rate(workers, size, seconds) if workers else None
         for num_envs in batches:
             vecs = [warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=b) for b in BACKENDS]
             vec = vecs[0]
             need = vec.nbytes_per_env * num_envs / 1e9
-            if need > args.max_gb:
+            if need > max_gb:
                 print(f"{size:>9} {num_envs:>5} {vec.nbytes_per_env:>10,} skipped: needs {need:.1f} GB > --max-gb")
                 continue
             obs_bytes = vec._obs.nbytes // (num_envs * config.n_robots)
@@ -187,6 +282,32 @@ def main() -> None:
             print(f"{size:>9} {num_envs:>5} {vec.nbytes_per_env:>10,} {obs_bytes:>10,}{cells} "
                   f"{rates[-1] * obs_bytes / 1e9:>8.2f}")
             del vec, vecs
+            jumanji = jumanji_result(workers, size, num_envs, seconds) if workers and num_envs <= peer_max_k else None
+            rows.append({"size": size, "num_envs": num_envs, "vector": rates[-1], "obs_bytes": obs_bytes,
+                         "fill": fill_gbps(obs_bytes * num_envs * config.n_robots, seconds / 4),
+                         "pogema": pogema, "jumanji": jumanji})
+    return rows
+
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=1.0, help="CPU seconds per figure")
+    parser.add_argument("--quick", action="store_true", help="10x10x4 only, K up to 1024, 0.3 s per figure")
+    parser.add_argument("--max-gb", type=float, default=4.0, help="skip batches whose arrays need more")
+    parser.add_argument("--skip-peers", action="store_true", help="leave POGEMA and jumanji out")
+    parser.add_argument("--peer-max-k", type=int, default=1024, help="measure jumanji up to this K (default 1024)")
+    args = parser.parse_args(argv)
+    if args.seconds <= 0 or args.max_gb <= 0 or args.peer_max_k < 1:
+        parser.error("--seconds and --max-gb must be > 0 and --peer-max-k >= 1")
+    seconds = 0.3 if args.quick else args.seconds
+    sizes = ["10x10x4"] if args.quick else list(SIZES)
+    batches = BATCHES[:3] if args.quick else BATCHES
+    with peer_workers(args.skip_peers) as workers:
+        rows = measure_all(sizes, batches, seconds, args.max_gb, args.peer_max_k, workers)
+    print()
+    print("\n".join(peer_table(rows, BACKENDS[-1])))
+    print(goal_line(rows))
 
 
 if __name__ == "__main__":

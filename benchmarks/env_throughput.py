@@ -65,6 +65,14 @@ PEERS = {
     },
 }
 COLUMNS = OURS + ("pogema-pettingzoo", "pogema-native", "rware")
+BATCH_PEERS = {
+    "jumanji": {
+        "requirements": ["jumanji==1.1.2", "jax==0.10.2", "jaxlib==0.10.2", "dm-tree"],
+        "worker": "jumanji_worker.py",
+        "columns": ("jumanji",),
+    },
+}
+"""Peers that only ``benchmarks/batch_throughput.py`` measures (batched envs), set up like ``PEERS``."""
 
 
 @dataclass(frozen=True)
@@ -258,7 +266,7 @@ def measure(column: str, config: WarehouseConfig, seconds: float, warmup: float 
 
 def peer_python(name: str) -> Path:
     """The interpreter of the peer's own virtual environment, created and installed on first use."""
-    spec = PEERS[name]
+    spec = {**PEERS, **BATCH_PEERS}[name]
     home = VENVS_DIR / name
     python = home / "bin" / "python"
     stamp = home / ".installed"
@@ -285,7 +293,7 @@ class PeerWorker:
         self.name = name
         self._stderr = stderr
         self._process = subprocess.Popen(
-            [str(python), str(PEERS_DIR / PEERS[name]["worker"])], stdin=subprocess.PIPE,
+            [str(python), str(PEERS_DIR / {**PEERS, **BATCH_PEERS}[name]["worker"])], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, stderr=self._stderr, text=True,
         )
 

@@ -75,3 +75,45 @@ def test_goal_verdicts_follow_the_rates(bench):
         "raw_env / core-floor at 64x64x64": "FAIL",
         "env() cost per agent-step 64x64x64 / 10x10x4": "FAIL",
     }
+
+
+# benchmarks/batch_throughput.py: its loop without the peer venvs, the peer table and the goal.
+@pytest.fixture(scope="module")
+def batch_bench(load_benchmark):
+    return load_benchmark("batch_throughput")
+
+
+def test_batch_throughput_runs_without_the_peers(batch_bench, monkeypatch, capsys):
+    def no_venv(name):
+        raise AssertionError(f"--skip-peers set up the {name} venv")
+
+    monkeypatch.setattr(batch_bench, "peer_python", no_venv)
+    monkeypatch.setattr(batch_bench, "start_up", lambda: None)
+    monkeypatch.setattr(batch_bench, "BATCHES", (2,))
+    monkeypatch.setattr(batch_bench, "SIZES", {"10x10x4": batch_bench.SIZES["10x10x4"]})
+    batch_bench.main(["--seconds", "0.02", "--skip-peers"])
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line.split() for line in lines if line.split()[:2] == ["10x10x4", "2"]]
+    assert len(rows) == 2  # the main table's row and the peer table's
+    assert rows[1][3:8] == ["-"] * 5  # no POGEMA, no jumanji
+    assert lines[-1] == "goal: vector / POGEMA native at K = 1024 on 10x10x4 >= 250x: not measured"
+
+
+def test_batch_throughput_ratios_and_goal_follow_the_rates(batch_bench):
+    jumanji = {"rate": 1e5, "compile_seconds": 9.5}
+    rows = [{"size": "10x10x4", "num_envs": 1024, "vector": 2e7, "obs_bytes": 100, "fill": 8.0,
+             "pogema": 1e5, "jumanji": jumanji},
+            {"size": "10x10x4", "num_envs": 8192, "vector": 3e7, "obs_bytes": 100, "fill": 6.0,
+             "pogema": 1e5, "jumanji": None}]
+    header, first, second = (line.split() for line in batch_bench.peer_table(rows, "numba"))
+    assert first == ["10x10x4", "1024", "20,000,000", "100,000", "200.0x", "100,000", "200.0x", "9.5", "2.00",
+                     "8.00", "25%"]
+    assert second[5:8] == ["-"] * 3 and second[4] == "300.0x"
+    assert batch_bench.goal_line(rows).endswith("FAIL (200.0x)")
+    rows[0]["vector"] = 2.5e7
+    assert batch_bench.goal_line(rows).endswith("PASS (250.0x)")
+
+
+def test_batch_throughput_rejects_bad_settings(batch_bench):
+    with pytest.raises(SystemExit):
+        batch_bench.main(["--peer-max-k", "0", "--skip-peers"])
