@@ -1,4 +1,4 @@
-"""Robot-steps per CPU second of the batch simulator against the AEC env, measured side by side.
+"""Robot-steps per CPU second of the batch simulator against the AEC env, POGEMA and jumanji, side by side.
 
 Three sizes: the report's 10x10 map with 4 robots (``paper_case(5)``) and
 random solvable maps of 32x32 with 16 robots and 64x64 with 64
@@ -34,11 +34,12 @@ Then the peers, measured in the same run, each in its own virtual environment
 
 * ``POGEMA``: POGEMA's native multi-agent env (``pogema_v0(GridConfig(size=S,
   num_agents=N))``, its own obstacles at density 0.3 and 64-step horizon), one env: POGEMA
-  has no batched form, so its figure does not depend on K; measured once per size;
+  1.4.0 has no batched form, so its figure does not depend on K; measured once per size;
 * ``jumanji``: jumanji's ``RobotWarehouse`` (``jumanji.make("RobotWarehouse-v0")``
   with the ``RandomGenerator`` layout of ``JUMANJI``) in its ``VmapAutoResetWrapper``
   (``jax.vmap`` over K, auto-reset), a compiled ``jax.lax.scan`` over steps, on the CPU, for
-  K up to ``--peer-max-k``; its compile time is printed apart, not in the rate.
+  K up to ``--peer-max-k``; its compile time is printed apart, not in the rate (the CPU time
+  of a process counts all its threads, XLA's too).
 
 The last table gives, per size and K, the ``vector`` rate of the last backend
 (numba where installed) and its ratios to POGEMA and to jumanji, and what limits

@@ -69,7 +69,6 @@ BATCH_PEERS = {
     "jumanji": {
         "requirements": ["jumanji==1.1.2", "jax==0.10.2", "jaxlib==0.10.2", "dm-tree"],
         "worker": "jumanji_worker.py",
-        "columns": ("jumanji",),
     },
 }
 """Peers that only ``benchmarks/batch_throughput.py`` measures (batched envs), set up like ``PEERS``."""
