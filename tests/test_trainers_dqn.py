@@ -146,3 +146,42 @@ def test_agents_learn_independently():
         assert torch.equal(after[name][[0, 2]], before[name][[0, 2]])
         assert not torch.equal(after[name][1], before[name][1])
     assert (nets.updates - updates).tolist() == [0, 1, 0]
+
+
+def _weights(learner, i):
+    """Agent ``i``'s policy weights ``[W1, W2, W3]`` (in, out), and its target network's ``W3``, from either backend."""
+    nets = learner.nets
+    if learner.config.backend == "torch":
+        return ([nets.policy[i][k].weight.detach().T for k in (0, 2, 4)] + [nets.target[i][4].weight.detach().T])
+    return [nets.param_layers[k][i] for k in (0, 2, 4)] + [nets.layers(nets.target)[4][i]]
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_the_torch_backend_takes_the_same_steps_as_the_stacked_one(name, tmp_path):
+    """``backend="torch"`` (nn.Linear, autograd, torch.optim) against the default: same log, same weights."""
+    import dataclasses
+
+    config = CONFIGS[name]
+    stacked = DQNLearner(three_robot_env(), config, seed=5).learn(12, log=tmp_path / "stacked.csv", progress=False)
+    plain = DQNLearner(three_robot_env(), dataclasses.replace(config, backend="torch"), seed=5)
+    fresh = DQNLearner(three_robot_env(), config, seed=5)
+    assert all(torch.equal(a, b) for i in range(3) for a, b in zip(_weights(plain, i), _weights(fresh, i)))
+    plain.learn(12, log=tmp_path / "plain.csv", progress=False)
+    assert sum(r["moves"] for r in read_log(tmp_path / "plain.csv")) > 300
+    assert (tmp_path / "stacked.csv").read_bytes() == (tmp_path / "plain.csv").read_bytes()
+    for i in range(3):
+        for ours, theirs in zip(_weights(stacked, i), _weights(plain, i)):
+            torch.testing.assert_close(ours, theirs, rtol=1e-3, atol=1e-3)
+    assert not torch.equal(_weights(plain, 0)[0], _weights(fresh, 0)[0]), "it has learnt"
+
+
+def test_the_torch_backend_resumes_from_its_checkpoint_exactly(tmp_path):
+    config = DQNConfig(epsilon_decay=0.98, target_sync=7, learning_starts=5, backend="torch")
+    DQNLearner(three_robot_env(), config, seed=2).learn(8, log=tmp_path / "whole.csv", progress=False)
+    DQNLearner(three_robot_env(), config, seed=2).learn(4, log=tmp_path / "split.csv", progress=False).save(
+        tmp_path / "checkpoint.pt")
+    DQNLearner.load(tmp_path / "checkpoint.pt", three_robot_env()).learn(4, log=tmp_path / "split.csv",
+                                                                         progress=False)
+    assert (tmp_path / "whole.csv").read_bytes() == (tmp_path / "split.csv").read_bytes()
+    with pytest.raises(ValueError, match="unknown backend 'numpy': choose one of 'stacked', 'torch'"):
+        DQNConfig(backend="numpy")
