@@ -37,6 +37,7 @@ from typing import Literal
 
 import numpy as np
 
+from warehouse_env.validation import setting
 from warehouse_rl.common import EpisodeStats
 from warehouse_rl.files import atomic_file
 from warehouse_rl.independent import (
@@ -45,58 +46,41 @@ from warehouse_rl.independent import (
     IndependentLearner,
     LearnerConfig,
     check_checkpoint_path,
-    check_choice,
-    check_int,
 )
-from warehouse_rl.q_networks import ADAM_BETAS, ADAM_EPS, BACKENDS, make_networks
+from warehouse_rl.q_networks import ADAM_BETAS, ADAM_EPS, make_networks
 from warehouse_rl.replay import Minibatch, ReplayMemory
 
-__all__ = ["ADAM_BETAS", "ADAM_EPS", "OPTIMIZERS", "DQNConfig", "DQNLearner"]
-
-OPTIMIZERS = ("adam", "sgd")
+__all__ = ["ADAM_BETAS", "ADAM_EPS", "DQNConfig", "DQNLearner"]
 
 
 @dataclass(frozen=True, kw_only=True)
 class DQNConfig(LearnerConfig):
     """Independent DQN: Table II's parameters (inherited, ``alpha`` the optimiser's learning rate) and the rest."""
 
-    hidden: int = 24
-    """Width of both hidden layers (the report: 24)."""
-    batch_size: int = 32
-    """B, experiences sampled per gradient step (Table II)."""
-    target_sync: int = 50
-    """C, an agent's target network copies its policy network every C of its steps (Table II)."""
-    memory: int = 10_000
-    """Replay memory capacity per agent (our choice; the report gives none); the oldest go first."""
-    learning_starts: int = 32
-    """An agent starts its gradient steps once its memory holds this many experiences (our choice)."""
-    gradient_steps: int = 1
-    """Gradient steps per move of an agent (the report: 1)."""
-    combined_replay: bool = False
-    """True: every minibatch holds the agent's newest experience in place of its
-    last uniform draw (combined experience replay, Zhang and Sutton 2017), so a
-    robot stuck in one state learns from it at every step. False: the report's
-    uniform draws only."""
-    per_sample: bool = False
-    """False: one gradient step on the minibatch's mean loss (standard DQN). True:
-    the report's literal reading, one gradient step per experience (B steps)."""
-    optimizer: Literal["adam", "sgd"] = "adam"
-    """``"adam"`` (torch's defaults, betas 0.9/0.999, eps 1e-8) or plain ``"sgd"``.
-    The report says "gradient descent step"; its learning rate 0.001 is Adam's default."""
-    backend: Literal["stacked", "torch"] = "stacked"
-    """How the networks are computed (:mod:`warehouse_rl.q_networks`): ``"stacked"``, every
-    agent's networks in a few tensors trained together (fast); ``"torch"``, per agent
-    ``torch.nn.Linear``, autograd and ``torch.optim`` (the plain reference, several times slower)."""
+    hidden: int = setting(24, "Width of both hidden layers (the report: 24).", minimum=1)
+    batch_size: int = setting(32, "B, experiences sampled per gradient step (Table II).", minimum=1)
+    target_sync: int = setting(50, "C, an agent's target network copies its policy network every C of its "
+                               "steps (Table II).", minimum=1)
+    memory: int = setting(10_000, "Replay memory capacity per agent (our choice; the report gives none); the "
+                          "oldest go first.", minimum=1)
+    learning_starts: int = setting(32, "An agent starts its gradient steps once its memory holds this many "
+                                   "experiences (our choice).", minimum=1)
+    gradient_steps: int = setting(1, "Gradient steps per move of an agent (the report: 1).", minimum=1)
+    combined_replay: bool = setting(False, """True: every minibatch holds the agent's newest experience in
+        place of its last uniform draw (combined experience replay, Zhang and Sutton 2017), so a robot stuck
+        in one state learns from it at every step. False: the report's uniform draws only.""")
+    per_sample: bool = setting(False, """False: one gradient step on the minibatch's mean loss (standard
+        DQN). True: the report's literal reading, one gradient step per experience (B steps).""")
+    optimizer: Literal["adam", "sgd"] = setting("adam", """``"adam"`` (torch's defaults, betas 0.9/0.999,
+        eps 1e-8) or plain ``"sgd"``. The report says "gradient descent step"; its learning rate 0.001 is
+        Adam's default.""")
+    backend: Literal["stacked", "torch"] = setting("stacked", """How the networks are computed
+        (:mod:`warehouse_rl.q_networks`): ``"stacked"``, every agent's networks in a few tensors trained
+        together (fast); ``"torch"``, per agent ``torch.nn.Linear``, autograd and ``torch.optim`` (the
+        plain reference, several times slower).""")
 
     def __post_init__(self):
         super().__post_init__()
-        for name in ("hidden", "batch_size", "target_sync", "memory", "learning_starts", "gradient_steps"):
-            check_int(name, getattr(self, name), minimum=1)
-        for name in ("per_sample", "combined_replay"):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        check_choice("optimizer", self.optimizer, OPTIMIZERS)
-        check_choice("backend", self.backend, tuple(BACKENDS))
         if self.learning_starts > self.memory:
             raise ValueError(
                 f"learning_starts={self.learning_starts} exceeds memory={self.memory}: "

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from warehouse_env.config import WarehouseConfig
+from warehouse_env.validation import check_int
 from warehouse_rl.analysis import episodes_to_reach, last_window_means
 from warehouse_rl.common import read_log, require
 from warehouse_rl.files import write_text
@@ -242,10 +243,8 @@ def _logged_episodes(spec: RunSpec) -> int:
 
 
 def check_jobs(jobs) -> int:
-    """``jobs`` as a positive int, or a clear error."""
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
-        raise ValueError(f"jobs must be a positive number of processes, got {jobs!r}")
-    return jobs
+    """``jobs`` (the number of processes) as an int >= 1, or a clear error."""
+    return check_int("jobs", jobs, minimum=1)
 
 
 def run_all(

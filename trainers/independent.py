@@ -38,44 +38,41 @@ from typing import Literal
 import numpy as np
 from gymnasium import spaces
 
+from warehouse_env.validation import check_choice, check_dataclass, check_int, check_number, doc_of, setting
 from warehouse_rl.common import EpisodeLog, EpisodeStats
-
-EPSILON_SCHEDULES = ("step", "episode")
 
 CHECKPOINT_FORMAT = "warehouse-rl-checkpoint"
 """The ``format`` entry of every checkpoint this package writes."""
 
+__all__ = ["CHECKPOINT_FORMAT", "UNREADABLE", "CheckpointError", "IndependentLearner", "LearnerConfig",
+           "check_aec_env", "check_checkpoint_path", "check_choice", "check_int", "check_number", "field_docs"]
+
 
 @dataclass(frozen=True, kw_only=True)
 class LearnerConfig:
-    """The report's Table II parameters that both independent learners share."""
+    """The report's Table II parameters that both independent learners share.
 
-    epsilon_start: float = 0.9
-    """Initial exploration rate (Table II)."""
-    epsilon_decay: float = 0.995
-    """Multiplied into an agent's epsilon after each of its steps (Table II), or after each episode
-    under ``epsilon_per="episode"``."""
-    epsilon_min: float = 0.01
-    """Floor of the exploration rate (Table II)."""
-    alpha: float = 0.001
-    """Learning rate (Table II): the Q-table step size, or the optimiser's learning rate."""
-    gamma: float = 0.9
-    """Discount factor (Table II)."""
-    epsilon_per: Literal["step", "episode"] = "step"
-    """When epsilon decays: ``"step"``, after each of the agent's moves (the report's text);
-    ``"episode"``, once at the end of every episode (a reading of the report's Algorithm 1, which
-    places no decay in the loop)."""
-    greedy_after: int = 0
-    """0: explore all through training. N > 0: after N training episodes every action is greedy,
-    whatever epsilon is (a reading of the report's last-100 figures, which show no exploratory
-    move)."""
+    Every field is a :func:`warehouse_env.validation.setting`: its meaning and
+    its range live in the field's metadata, and :func:`check_dataclass` checks
+    them all (the command line's options and help come from the same place).
+    """
+
+    epsilon_start: float = setting(0.9, "Initial exploration rate (Table II).", low=0.0, high=1.0)
+    epsilon_decay: float = setting(0.995, """Multiplied into an agent's epsilon after each of its steps
+        (Table II), or after each episode under ``epsilon_per="episode"``.""", low=0.0, high=1.0)
+    epsilon_min: float = setting(0.01, "Floor of the exploration rate (Table II).", low=0.0, high=1.0)
+    alpha: float = setting(0.001, "Learning rate (Table II): the Q-table step size, or the optimiser's "
+                           "learning rate.", low=0.0, high=math.inf)
+    gamma: float = setting(0.9, "Discount factor (Table II).", low=0.0, high=1.0)
+    epsilon_per: Literal["step", "episode"] = setting("step", """When epsilon decays: ``"step"``, after each
+        of the agent's moves (the report's text); ``"episode"``, once at the end of every episode (a
+        reading of the report's Algorithm 1, which places no decay in the loop).""")
+    greedy_after: int = setting(0, """0: explore all through training. N > 0: after N training episodes
+        every action is greedy, whatever epsilon is (a reading of the report's last-100 figures, which
+        show no exploratory move).""", minimum=0)
 
     def __post_init__(self):
-        for name in ("epsilon_start", "epsilon_decay", "epsilon_min", "gamma"):
-            check_number(name, getattr(self, name), low=0.0, high=1.0)
-        check_number("alpha", self.alpha, low=0.0, high=math.inf)
-        check_choice("epsilon_per", self.epsilon_per, EPSILON_SCHEDULES)
-        check_int("greedy_after", self.greedy_after, minimum=0)
+        check_dataclass(self)
         if self.alpha == 0.0:
             raise ValueError("alpha must be > 0 (a learning rate of 0 learns nothing), got 0")
         if self.epsilon_min > self.epsilon_start:
@@ -83,28 +80,6 @@ class LearnerConfig:
                 f"epsilon_min={self.epsilon_min} is above epsilon_start={self.epsilon_start}; "
                 "the floor must not exceed the initial exploration rate"
             )
-
-
-def check_number(name: str, value, *, low: float, high: float) -> None:
-    """Raise a clear error unless ``value`` is a real number in ``[low, high]``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a number, got {value!r}")
-    if not low <= float(value) <= high:
-        raise ValueError(f"{name} must be in [{low}, {high}], got {value}")
-
-
-def check_int(name: str, value, *, minimum: int) -> None:
-    """Raise a clear error unless ``value`` is an int >= ``minimum``."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an int, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-
-
-def check_choice(name: str, value, choices: tuple[str, ...]) -> None:
-    """Raise a clear error unless ``value`` is one of ``choices``."""
-    if value not in choices:
-        raise ValueError(f"unknown {name} {value!r}: choose one of {', '.join(map(repr, choices))}")
 
 
 def check_aec_env(env, *, box_only: bool) -> None:
@@ -137,7 +112,16 @@ def check_aec_env(env, *, box_only: bool) -> None:
 
 
 def field_docs(config_cls) -> dict[str, str]:
-    """The docstring under each field of a config dataclass, read from its source."""
+    """The documentation of each field of a config dataclass: its :func:`setting` metadata, or, for a
+    field declared without one (the shared-policy configs), the docstring under it in the source."""
+    docs = {f.name: doc_of(f) for f in dataclasses.fields(config_cls)}
+    if all(docs.values()):
+        return docs
+    return {**_docstrings(config_cls), **{name: doc for name, doc in docs.items() if doc}}
+
+
+def _docstrings(config_cls) -> dict[str, str]:
+    """The docstring under each field of a dataclass, read from its source."""
     import ast
     import inspect
 
@@ -145,14 +129,11 @@ def field_docs(config_cls) -> dict[str, str]:
     for klass in reversed(config_cls.__mro__):
         if not dataclasses.is_dataclass(klass):
             continue
-        tree = ast.parse(inspect.getsource(klass))
-        body = tree.body[0].body
+        body = ast.parse(inspect.getsource(klass)).body[0].body
         for node, after in zip(body, body[1:]):
-            if (
-                isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
-                and isinstance(after.value.value, str)
-            ):
+            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                    and isinstance(after.value.value, str)):
                 docs[node.target.id] = " ".join(after.value.value.split())
     return docs
 

@@ -21,6 +21,7 @@ from typing import Literal
 
 import numpy as np
 
+from warehouse_env.validation import setting
 from warehouse_rl.files import atomic_file
 from warehouse_rl.independent import (
     UNREADABLE,
@@ -28,34 +29,25 @@ from warehouse_rl.independent import (
     IndependentLearner,
     LearnerConfig,
     check_checkpoint_path,
-    check_choice,
-    check_number,
 )
-
-INITS = ("random", "zeros", "optimistic")
 
 
 @dataclass(frozen=True, kw_only=True)
 class QConfig(LearnerConfig):
     """Independent Q-learning: Table II's parameters (inherited) and the table's initial values."""
 
-    init: Literal["random", "zeros", "optimistic"] = "random"
-    """Values of a newly met state: ``"random"`` (the report's "random values"),
-    uniform in ``[init_low, init_high)``; ``"zeros"``; ``"optimistic"``, all
-    ``init_value``."""
-    init_low: float = 0.0
-    """Lower bound of the random initial values (our choice; the report gives none)."""
-    init_high: float = 1.0
-    """Upper bound of the random initial values (our choice; the report gives none)."""
-    init_value: float = 10.0
-    """The value of every action in a new state under ``init="optimistic"``
-    (10: the delivery reward, an upper bound of any return in the warehouse)."""
+    init: Literal["random", "zeros", "optimistic"] = setting("random", """Values of a newly met state:
+        ``"random"`` (the report's "random values"), uniform in ``[init_low, init_high)``; ``"zeros"``;
+        ``"optimistic"``, all ``init_value``.""")
+    init_low: float = setting(0.0, "Lower bound of the random initial values (our choice; the report gives none).",
+                              low=-1e9, high=1e9)
+    init_high: float = setting(1.0, "Upper bound of the random initial values (our choice; the report gives "
+                               "none).", low=-1e9, high=1e9)
+    init_value: float = setting(10.0, """The value of every action in a new state under ``init="optimistic"``
+        (10: the delivery reward, an upper bound of any return in the warehouse).""", low=-1e9, high=1e9)
 
     def __post_init__(self):
         super().__post_init__()
-        check_choice("init", self.init, INITS)
-        for name in ("init_low", "init_high", "init_value"):
-            check_number(name, getattr(self, name), low=-1e9, high=1e9)
         if self.init_low >= self.init_high:
             raise ValueError(f"init_low={self.init_low} must be below init_high={self.init_high}")
 

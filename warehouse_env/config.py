@@ -10,21 +10,22 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
 from warehouse_env.core import connected_components
 from warehouse_env.layouts import PAPER_GOALS, PAPER_MAP, parse_ascii, random_map
+from warehouse_env.validation import check_bool, check_choice, check_int, check_number
 
 Cell = tuple[int, int]
 ObservationMode = Literal["paper", "channels", "local"]
 FinishedMode = Literal["park", "remove"]
 RenderMode = Literal["human", "ansi", "rgb_array"]
 
-OBSERVATION_MODES = ("paper", "channels", "local")
-FINISHED_MODES = ("park", "remove")
-RENDER_MODES = ("human", "ansi", "rgb_array")
+OBSERVATION_MODES = get_args(ObservationMode)
+FINISHED_MODES = get_args(FinishedMode)
+RENDER_MODES = get_args(RenderMode)
 
 MAX_CELLS = 1_000_000
 """The most cells (``rows * cols``) a grid may have, 1000 x 1000 for example.
@@ -109,8 +110,7 @@ class WarehouseConfig:
 
     def __post_init__(self):
         for name in ("rows", "cols", "max_cycles", "view_radius"):
-            _check_int(name, getattr(self, name), minimum=1)
-            object.__setattr__(self, name, int(getattr(self, name)))
+            object.__setattr__(self, name, check_int(name, getattr(self, name), minimum=1))
         _check_size(self.rows, self.cols)
         for name in ("reward_move", "reward_blocked", "reward_delivered", "reward_closer"):
             value = getattr(self, name)
@@ -118,12 +118,11 @@ class WarehouseConfig:
                 raise TypeError(f"{name} must be a finite number, got {value!r}")
             object.__setattr__(self, name, float(value))
         for name in ("fixed_agents", "action_mask", "flatten", "mask_in_observation"):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        _check_choice("observation", self.observation, OBSERVATION_MODES)
-        _check_choice("finished", self.finished, FINISHED_MODES)
+            check_bool(name, getattr(self, name))
+        check_choice("observation", self.observation, OBSERVATION_MODES)
+        check_choice("finished", self.finished, FINISHED_MODES)
         if self.render_mode is not None:
-            _check_choice("render_mode", self.render_mode, RENDER_MODES)
+            check_choice("render_mode", self.render_mode, RENDER_MODES)
         if self.observation != "local" and self.view_radius != 2:
             raise ValueError(
                 f"view_radius={self.view_radius} only applies to observation='local' "
@@ -189,10 +188,10 @@ class WarehouseConfig:
         for name in ("obstacles", "spawns", "goals"):
             if name in fields:
                 raise TypeError(f"random draws {name}; do not pass {name}=")
-        _check_int("rows", rows, minimum=1)
-        _check_int("cols", cols, minimum=1)
+        check_int("rows", rows, minimum=1)
+        check_int("cols", cols, minimum=1)
         _check_size(rows, cols)
-        _check_int("n_robots", n_robots, minimum=1)
+        check_int("n_robots", n_robots, minimum=1)
         density = _check_density("density", density)
         parsed = random_map(rows, cols, n_robots, density, np.random.default_rng(seed))
         return cls(
@@ -296,13 +295,6 @@ def check_fields(fields: dict) -> None:
         )
 
 
-def _check_int(name: str, value, *, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"{name} must be an int, got {value!r}")
-    if value < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-
-
 def _check_size(rows: int, cols: int) -> None:
     if rows * cols > MAX_CELLS:
         raise ValueError(
@@ -313,13 +305,9 @@ def _check_size(rows: int, cols: int) -> None:
 
 
 def _check_density(name: str, value, *, or_none: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not 0 <= value <= 0.9:
+    try:
+        return check_number(name, value, low=0.0, high=0.9)
+    except (TypeError, ValueError):
         raise ValueError(
             f"{name} must be {'None or ' if or_none else ''}an obstacle density in [0, 0.9], got {value!r}"
-        )
-    return float(value)
-
-
-def _check_choice(name: str, value, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ValueError(f"unknown {name} {value!r}: choose one of {', '.join(map(repr, choices))}")
+        ) from None

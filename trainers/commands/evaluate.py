@@ -18,8 +18,8 @@ from warehouse_rl.commands.train import CONFIG_FILE, LOG_FILE
 
 def evaluate(args: argparse.Namespace) -> int:
     """Greedy episodes of a trained run, without learning; write their rows to ``--out``."""
+    from warehouse_env.validation import check_int
     from warehouse_rl.common import write_log
-    from warehouse_rl.independent import check_int
     from warehouse_rl.registry import learner_class
     from warehouse_rl.runs import check_folder, read_run_config, refuse_existing
 

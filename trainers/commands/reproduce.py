@@ -23,8 +23,9 @@ import time
 from pathlib import Path
 
 from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig, paper_case
+from warehouse_env.validation import check_int
 from warehouse_rl.analysis import CASE_ALGORITHMS
-from warehouse_rl.experiments import RunSpec, check_jobs, claim_folders, run_all
+from warehouse_rl.experiments import RunSpec, claim_folders, run_all
 from warehouse_rl.presets import (
     PRESETS,
     learner_config,
@@ -212,11 +213,9 @@ def add_run_options(parser: argparse.ArgumentParser, *, seeds: int | None, out: 
 def check_run_options(args: argparse.Namespace) -> None:
     """Clear errors for bad shared options, before anything runs."""
     for name in ("seeds", "episodes", "window"):
-        if getattr(args, name) < 1:
-            raise ValueError(f"--{name} must be at least 1, got {getattr(args, name)}")
-    if args.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {args.seed}")
-    check_jobs(args.jobs)
+        check_int(f"--{name}", getattr(args, name), minimum=1)
+    check_int("--seed", args.seed, minimum=0)
+    check_int("--jobs", args.jobs, minimum=1)
 
 
 def register(subparsers) -> None:

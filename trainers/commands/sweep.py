@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from warehouse_env.config import paper_case
+from warehouse_env.validation import parse_bool
 from warehouse_rl.analysis import optimum_returns, pyplot, reached_optimum, spread
 from warehouse_rl.commands.reproduce import add_run_options, check_run_options
 from warehouse_rl.experiments import RunSpec, claim_folders, run_all
@@ -37,9 +38,7 @@ def _parse_value(field: str, text: str, default):
     """One grid value, parsed like the field's current value."""
     try:
         if isinstance(default, bool):
-            if text.lower() not in ("true", "false", "1", "0"):
-                raise ValueError
-            return text.lower() in ("true", "1")
+            return parse_bool(text)
         if isinstance(default, int):
             return int(text)
         if isinstance(default, float):

@@ -21,6 +21,7 @@ import json
 import typing
 from pathlib import Path
 
+from warehouse_env.validation import check_int, parse_bool
 from warehouse_rl.commands.helpers import make_env, optimum, summary
 from warehouse_rl.common import require
 from warehouse_rl.runs import DEFAULT_CHECKPOINT_EVERY
@@ -51,12 +52,10 @@ def _option_fields() -> dict[str, dict]:
 
 
 def _parse_bool(text: str) -> bool:
-    lowered = text.lower()
-    if lowered in ("true", "1", "yes", "on"):
-        return True
-    if lowered in ("false", "0", "no", "off"):
-        return False
-    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+    try:
+        return parse_bool(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _add_config_options(parser: argparse.ArgumentParser) -> None:
@@ -121,7 +120,7 @@ def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
     from warehouse_rl.common import read_log
     from warehouse_rl.files import write_text
-    from warehouse_rl.independent import check_int, tensorboard_writer_class
+    from warehouse_rl.independent import tensorboard_writer_class
     from warehouse_rl.registry import learner_class
     from warehouse_rl.runs import (
         StopRequest,
