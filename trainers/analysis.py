@@ -19,6 +19,7 @@ from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import shortest_distances
 from warehouse_env.planning import optimal_plan
 from warehouse_rl.files import save_figure
+from warehouse_rl.report import CASES, same_warehouse
 
 METRICS = ("return", "moves", "collisions")
 """The per-agent metrics of Table IV, named as the columns of ``episodes.csv``."""
@@ -26,28 +27,15 @@ METRICS = ("return", "moves", "collisions")
 METRIC_TITLES = {"return": "reward", "moves": "moves", "collisions": "collisions"}
 """How the report's Table IV names each metric (it says "steps" for moves)."""
 
-CASE_ALGORITHMS = {1: "q", 2: "q", 3: "dqn", 4: "dqn", 5: "dqn"}
-"""The trainer of each of the report's cases (Table III), as named in ``warehouse_rl.registry``."""
+CASE_ALGORITHMS = {k: case.trainer for k, case in CASES.items()}
+"""The trainer of each of the report's cases (Table III, from :data:`warehouse_rl.report.CASES`)."""
 
-SAME_WAREHOUSE = {2: 3, 3: 2}
+SAME_WAREHOUSE = {k: other for k in CASES if (other := same_warehouse(k)) is not None}
 """Cases 2 and 3 are the same warehouse (2 robots, 4 obstacles) with different trainers."""
 
-REPORT_TABLE_IV: dict[int, dict[str, tuple[float, ...]]] = {
-    1: {"return": (8.3,), "moves": (18.0,), "collisions": (0.0,)},
-    2: {"return": (-1.9, -3.5), "moves": (119.3, 134.7), "collisions": (0.0, 0.1)},
-    3: {"return": (7.4, 7.6), "moves": (19.3, 18.8), "collisions": (0.4, 0.3)},
-    4: {"return": (1.6, 3.2, 7.8, 6.7), "moves": (24.9, 23.6, 18.5, 18.9), "collisions": (3.2, 2.4, 0.3, 0.8)},
-    5: {
-        "return": (0.56, 0.46, 4.7, 4.1),
-        "moves": (23.5, 34.7, 24.3, 24.1),
-        "collisions": (3.5, 3.2, 1.6, 1.9),
-    },
-}
-"""The report's Table IV: per case, per agent (agent 1 first), the means over the
-last 100 of 1000 episodes of reward, steps and collisions. Source: Dalbom and
-Eriksson, "Simulating Multi-Agent Systems Using Deep Reinforcement Learning"
-(KTH, 2019), Table IV, as transcribed from the report. The report's
-"steps" are our ``moves`` (blocked moves count as steps)."""
+REPORT_TABLE_IV: dict[int, dict[str, tuple[float, ...]]] = {k: dict(case.table_iv) for k, case in CASES.items()}
+"""The report's Table IV (from :data:`warehouse_rl.report.CASES`): per case, per agent (agent 1 first),
+the means over the last 100 of 1000 episodes of reward, steps and collisions."""
 
 
 def report_case(case: int, algorithm: str) -> int | None:

@@ -35,6 +35,13 @@ PRESETS = MappingProxyType({
 })
 """Preset name -> algorithm -> config fields that differ from the defaults."""
 
+PRESET_DOCS = MappingProxyType({
+    "paper": "the report's Table II as printed",
+    "report": "the reading of it that comes closest to the report's Table IV",
+    "tuned": "ours, measured to learn the five cases well",
+})
+"""What each preset is, in the words of the ``--preset`` help."""
+
 OBSERVATIONS = MappingProxyType({
     "paper": MappingProxyType({}),
     "report": MappingProxyType({}),
@@ -43,6 +50,11 @@ OBSERVATIONS = MappingProxyType({
 """Preset name -> algorithm -> the env's observation mode it trains on when none is given
 (``"paper"``, the report's grid, where the preset names none). The shared-policy
 learners always switch the env to ``"channels"`` themselves."""
+
+
+def preset_help() -> str:
+    """The ``--preset`` help: each preset and what it is."""
+    return "learner settings: " + "; ".join(f"{name}, {PRESET_DOCS[name]}" for name in PRESETS)
 
 
 def observation_defaults() -> str:

@@ -30,19 +30,17 @@ from warehouse_rl.presets import (
     PRESETS,
     learner_config,
     observation_defaults,
+    preset_help,
     preset_observation,
 )
+from warehouse_rl.report import CASE_NUMBERS, check_cases
 from warehouse_rl.summaries import case_summary, tables_only, write_comparison, write_outputs
 
 DEFAULT_SEEDS = 2
 """Seeds per case by default, few enough for the default run to take minutes on 2 cores (the
 measured CPU times are in docs/results.md)."""
 
-MAIN_JOB_SEEDS = {
-    "paper": {1: 5, 2: 5, 3: 2, 4: 1, 5: 1},
-    "report": {1: 5, 2: 5, 3: 2, 4: 1, 5: 1},
-    "tuned": {1: 5, 2: 5, 3: 2, 4: 1, 5: 1},
-}
+MAIN_JOB_SEEDS = {preset: {1: 5, 2: 5, 3: 2, 4: 1, 5: 1} for preset in PRESETS}
 """Seeds per preset and case of a several-preset run without ``--seeds``: fewer where a run is long (the
 literal reading's four-robot runs collide until the 500-cycle limit; docs/results.md gives the times)."""
 
@@ -132,9 +130,7 @@ def longest_first(spec: RunSpec) -> tuple:
 def reproduce(args: argparse.Namespace) -> int:
     """Run the cases for every preset asked for, then write the tables, figures and summaries."""
     cases = parse_int_list(args.cases, "cases")
-    unknown = [c for c in cases if c not in CASE_ALGORITHMS]
-    if unknown:
-        raise ValueError(f"unknown case(s) {unknown}: the report has cases 1, 2, 3, 4 and 5")
+    check_cases(cases)
     presets = parse_presets(args.preset)
     if args.seeds is None:
         args.seeds = DEFAULT_SEEDS
@@ -184,8 +180,7 @@ def add_run_options(parser: argparse.ArgumentParser, *, seeds: int | None, out: 
                   "MAIN_JOB_SEEDS)" if seeds is None else "seeds per run setting (default: %(default)s)")
     parser.add_argument("--seeds", type=int, default=seeds, help=seeds_help)
     parser.add_argument("--seed", type=int, default=0, help="first seed; runs use seed, seed+1, ... (default: 0)")
-    presets_help = ("learner settings: paper, the report's Table II as printed; report, the reading of it that "
-                    "comes closest to the report's Table IV; tuned, ours")
+    presets_help = preset_help()
     if several:
         parser.add_argument("--preset", default="paper",
                             help=presets_help + "; several, comma-separated, run side by side (default: %(default)s)")
@@ -226,7 +221,7 @@ def register(subparsers) -> None:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--cases", default="1,2,3,4,5", help="comma-separated cases of Table III (default: %(default)s)")
+    parser.add_argument("--cases", default=",".join(map(str, CASE_NUMBERS)), help="comma-separated cases of Table III (default: %(default)s)")
     parser.add_argument("--trainer", choices=TRAINER_CHOICES, default="table3",
                         help="table3: the trainer Table III gives each case; q or dqn: that trainer on every "
                              "case; both: both trainers on every warehouse (cases 2 and 3 share one) "

@@ -29,6 +29,7 @@ from warehouse_rl.commands.reproduce import add_run_options, check_run_options
 from warehouse_rl.experiments import RunSpec, claim_folders, run_all
 from warehouse_rl.files import atomic_file, save_figure, write_text
 from warehouse_rl.presets import learner_config, preset_observation
+from warehouse_rl.report import CASE_NUMBERS, case_help
 
 GOAL_FRACTION = 8.1 / 8.3
 """The goal drawn in the plot: a mean reward per agent of at least 8.1 where the optimum is 8.3."""
@@ -221,8 +222,8 @@ def register(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--algo", choices=("q", "dqn"), required=True, help="the trainer to tune")
-    parser.add_argument("--case", type=int, choices=(1, 2, 3, 4, 5), default=5,
-                        help="the report's case (Table III) (default: %(default)s)")
+    parser.add_argument("--case", type=int, choices=CASE_NUMBERS, default=CASE_NUMBERS[-1],
+                        help=f"{case_help()} (default: %(default)s)")
     parser.add_argument("--grid", nargs="+", required=True, metavar="FIELD=V1,V2",
                         help="config fields and the values to try, e.g. alpha=0.001,0.01 gamma=0.9,0.99")
     add_run_options(parser, seeds=3, out="results/sweep")

@@ -205,16 +205,16 @@ def train(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add the ``train`` sub-command."""
     from warehouse_env.config import OBSERVATION_MODES
-    from warehouse_rl.presets import PRESETS, observation_defaults
+    from warehouse_rl.presets import PRESETS, observation_defaults, preset_help
     from warehouse_rl.registry import ALGORITHMS
+    from warehouse_rl.report import CASE_NUMBERS, case_help
 
     parser = subparsers.add_parser(
         "train", help="train one learner on one of the report's cases",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--case", type=int, choices=(1, 2, 3, 4, 5), default=None,
-                        help="the report's case (Table III): 1 one robot, 2-3 two robots, 4 four robots without "
-                             f"obstacles, 5 four robots with obstacles (default: {RUN_DEFAULTS['case']})")
+    parser.add_argument("--case", type=int, choices=CASE_NUMBERS, default=None,
+                        help=f"{case_help()} (default: {RUN_DEFAULTS['case']})")
     trainable = tuple(name for name in ALGORITHMS if getattr(ALGORITHMS[name], "episode_budget", True))
     parser.add_argument("--algo", choices=trainable, default=None,
                         help=f"the learner (warehouse_rl.registry): q independent tabular Q-learning, dqn independent "
@@ -227,8 +227,7 @@ def register(subparsers) -> None:
                         help="seeds the learner and the env, and so every random draw (default: "
                              f"{RUN_DEFAULTS['seed']})")
     parser.add_argument("--preset", choices=tuple(PRESETS), default=None,
-                        help="paper: the report's Table II; tuned: our measured settings (default: "
-                             f"{RUN_DEFAULTS['preset']})")
+                        help=f"{preset_help()} (default: {RUN_DEFAULTS['preset']})")
     parser.add_argument("--out", default="runs/train",
                         help="folder for episodes.csv, the checkpoint and config.json (default: %(default)s)")
     parser.add_argument("--reward-closer", type=float, default=None,
