@@ -42,7 +42,7 @@ import numpy as np
 
 from warehouse_env.config import paper_case
 from warehouse_rl.analysis import CASE_ALGORITHMS, METRICS, REPORT_TABLE_IV, last_window_means
-from warehouse_rl.commands.reproduce import parse_int_list
+from warehouse_rl.commands.options import parse_int_list
 from warehouse_rl.common import read_log
 from warehouse_rl.experiments import RunSpec, claim_folders, run_all
 from warehouse_rl.files import write_text

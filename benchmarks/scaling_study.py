@@ -35,7 +35,7 @@ from pathlib import Path
 
 from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig
 from warehouse_rl.analysis import episodes_to_reach, optimum_returns, pyplot
-from warehouse_rl.commands.reproduce import parse_int_list
+from warehouse_rl.commands.options import parse_int_list
 from warehouse_rl.common import read_log
 from warehouse_rl.experiments import RunSpec, claim_folders, run_all
 from warehouse_rl.files import atomic_file, save_figure, write_text

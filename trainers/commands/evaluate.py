@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 
 from warehouse_rl.commands.helpers import check_new_file, make_env, optimum, summary
-from warehouse_rl.commands.train import CONFIG_FILE, LOG_FILE
+from warehouse_rl.commands.options import CONFIG_FILE, LOG_FILE
 
 
 def evaluate(args: argparse.Namespace) -> int:

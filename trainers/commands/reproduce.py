@@ -22,23 +22,17 @@ import argparse
 import time
 from pathlib import Path
 
-from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig, paper_case
-from warehouse_env.validation import check_int
+from warehouse_env.config import paper_case
 from warehouse_rl.analysis import CASE_ALGORITHMS
+from warehouse_rl.commands.options import DEFAULT_SEEDS, add_run_options, check_run_options, parse_int_list
 from warehouse_rl.experiments import RunSpec, claim_folders, run_all
 from warehouse_rl.presets import (
     PRESETS,
     learner_config,
-    observation_defaults,
-    preset_help,
     preset_observation,
 )
 from warehouse_rl.report import CASE_NUMBERS, check_cases
 from warehouse_rl.summaries import case_summary, tables_only, write_comparison, write_outputs
-
-DEFAULT_SEEDS = 2
-"""Seeds per case by default, few enough for the default run to take minutes on 2 cores (the
-measured CPU times are in docs/results.md)."""
 
 MAIN_JOB_SEEDS = {preset: {1: 5, 2: 5, 3: 2, 4: 1, 5: 1} for preset in PRESETS}
 """Seeds per preset and case of a several-preset run without ``--seeds``: fewer where a run is long (the
@@ -48,19 +42,6 @@ TRAINER_CHOICES = ("table3", "q", "dqn", "both")
 
 OUTPUTS = ("table4.md", "summary.json", "figure_case*.png")
 """What ``reproduce`` writes into ``--out`` beside the run folders."""
-
-
-def parse_int_list(text: str, name: str) -> list[int]:
-    """``"1,2,5"`` as ``[1, 2, 5]``, or a clear error naming ``name``."""
-    try:
-        values = [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        raise ValueError(f"--{name} takes comma-separated integers such as 1,2,5; got {text!r}") from None
-    if not values:
-        raise ValueError(f"--{name} is empty: give at least one value, such as 1,2,5")
-    if len(set(values)) != len(values):
-        raise ValueError(f"--{name} lists a value twice: {text!r}")
-    return values
 
 
 def run_plan(cases: list[int], trainer: str) -> list[tuple[int, str]]:
@@ -169,48 +150,6 @@ def reproduce(args: argparse.Namespace) -> int:
     print((out / "table4.md").read_text())
     print(f"wrote {out / 'table4.md'}, {out / 'summary.json'} and the figures in {seconds} s")
     return 0
-
-
-def add_run_options(parser: argparse.ArgumentParser, *, seeds: int | None, out: str, several: bool = False) -> None:
-    """The options ``reproduce`` and ``sweep`` share: seeds, preset, budget, window, env, processes, output.
-
-    ``several``: ``--preset`` takes a comma-separated list.
-    """
-    seeds_help = (f"seeds per run setting (default: {DEFAULT_SEEDS}; with several presets, those of "
-                  "MAIN_JOB_SEEDS)" if seeds is None else "seeds per run setting (default: %(default)s)")
-    parser.add_argument("--seeds", type=int, default=seeds, help=seeds_help)
-    parser.add_argument("--seed", type=int, default=0, help="first seed; runs use seed, seed+1, ... (default: 0)")
-    presets_help = preset_help()
-    if several:
-        parser.add_argument("--preset", default="paper",
-                            help=presets_help + "; several, comma-separated, run side by side (default: %(default)s)")
-    else:
-        parser.add_argument("--preset", choices=tuple(PRESETS), default="paper",
-                            help=presets_help + " (default: %(default)s)")
-    parser.add_argument("--episodes", type=int, default=1000, help="training episodes per run (default: %(default)s)")
-    parser.add_argument("--window", type=int, default=100,
-                        help="episodes at the end of each run averaged (default: %(default)s)")
-    parser.add_argument("--max-cycles", type=int, default=WarehouseConfig().max_cycles,
-                        help="cycles after which an episode is truncated (default: %(default)s)")
-    parser.add_argument("--observation", choices=OBSERVATION_MODES, default=None,
-                        help="what each robot sees: paper, the report's 0/1/2/3 grid; channels, one-hot planes "
-                             f"(see warehouse-rl train --help) (default: {observation_defaults()})")
-    parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: %(default)s)")
-    parser.add_argument("--out", default=out, help="output folder (default: %(default)s)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue an earlier call with the same --out and settings: finished runs are kept, "
-                             "unfinished ones go on from their last checkpoint")
-    parser.add_argument("--force", action="store_true",
-                        help="replace the runs, tables and figures an earlier call left in --out")
-
-
-def check_run_options(args: argparse.Namespace) -> None:
-    """Clear errors for bad shared options, before anything runs."""
-    for name in ("seeds", "episodes", "window"):
-        check_int(f"--{name}", getattr(args, name), minimum=1)
-    check_int("--seed", args.seed, minimum=0)
-    check_int("--jobs", args.jobs, minimum=1)
 
 
 def register(subparsers) -> None:

@@ -25,7 +25,7 @@ import numpy as np
 from warehouse_env.config import paper_case
 from warehouse_env.validation import parse_bool
 from warehouse_rl.analysis import optimum_returns, pyplot, reached_optimum, spread
-from warehouse_rl.commands.reproduce import add_run_options, check_run_options
+from warehouse_rl.commands.options import add_run_options, check_run_options
 from warehouse_rl.experiments import RunSpec, claim_folders, run_all
 from warehouse_rl.files import atomic_file, save_figure, write_text
 from warehouse_rl.presets import learner_config, preset_observation

@@ -18,67 +18,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import typing
 from pathlib import Path
 
-from warehouse_env.validation import check_int, parse_bool
+from warehouse_env.validation import check_int
 from warehouse_rl.commands.helpers import make_env, optimum, summary
+from warehouse_rl.commands.options import CONFIG_FILE, LOG_FILE, add_config_options, config_overrides
 from warehouse_rl.common import require
 from warehouse_rl.runs import DEFAULT_CHECKPOINT_EVERY
 
-CONFIG_FILE = "config.json"
-LOG_FILE = "episodes.csv"
 RUN_DEFAULTS = {"algo": "dqn", "case": 5, "seed": 0, "preset": "paper", "reward_closer": 0.0, "max_cycles": 500}
 """The defaults of the options that ``--resume`` takes from the run instead."""
-
-
-def _option_fields() -> dict[str, dict]:
-    """Every config field of every registered learner: its type, choices, help, and which learners use it."""
-    from warehouse_rl.independent import field_docs
-    from warehouse_rl.registry import ALGORITHMS
-
-    fields: dict[str, dict] = {}
-    for name in ALGORITHMS:
-        try:
-            cls = ALGORITHMS[name]
-        except ImportError:
-            continue
-        docs = field_docs(cls.Config)
-        hints = typing.get_type_hints(cls.Config)
-        for f in dataclasses.fields(cls.Config):
-            entry = fields.setdefault(f.name, {"algorithms": {}, "doc": docs.get(f.name, ""), "hint": hints[f.name]})
-            entry["algorithms"][name] = f.default
-    return fields
-
-
-def _parse_bool(text: str) -> bool:
-    try:
-        return parse_bool(text)
-    except ValueError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
-
-
-def _add_config_options(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group(
-        "learner options", "fields of the learner's config; left out, each takes the --preset's value "
-        "(the defaults shown are the report's, i.e. --preset paper)")
-    for name, entry in _option_fields().items():
-        defaults = entry["algorithms"]
-        example = next(iter(defaults.values()))
-        kwargs: dict = {"default": None, "dest": f"opt_{name}"}
-        if typing.get_origin(entry["hint"]) is typing.Literal:
-            kwargs["choices"] = typing.get_args(entry["hint"])
-        elif isinstance(example, bool):
-            kwargs.update(type=_parse_bool, metavar="{true,false}")
-        else:
-            kwargs.update(type=type(example), metavar=type(example).__name__.upper())
-        where = ", ".join(f"{algo}: {value}" for algo, value in defaults.items())
-        doc = entry["doc"].replace("%", "%%")
-        group.add_argument(f"--{name.replace('_', '-')}", help=f"{doc} [{where}]", **kwargs)
-
-
-def _overrides(args: argparse.Namespace) -> dict:
-    return {k[4:]: v for k, v in vars(args).items() if k.startswith("opt_") and v is not None}
 
 
 def _learner_options(algorithm: str, preset: str, overrides: dict) -> dict:
@@ -105,7 +54,7 @@ def _resolve(args: argparse.Namespace) -> None:
 def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) -> None:
     """``--resume`` keeps the run's settings: an error for any given option that differs from them."""
     given = {name: getattr(args, name) for name in (*RUN_DEFAULTS, "observation") if getattr(args, name) is not None}
-    given.update({f"config.{k}": v for k, v in _overrides(args).items()})
+    given.update({f"config.{k}": v for k, v in config_overrides(args).items()})
     for name, value in given.items():
         kept = saved["config"].get(name[7:]) if name.startswith("config.") else saved.get(name)
         if isinstance(kept, list):
@@ -167,7 +116,7 @@ def train(args: argparse.Namespace) -> int:
         existing = refuse_existing(out, [LOG_FILE, CONFIG_FILE, "checkpoint.*"], force=args.force, resume=False)
         from warehouse_rl.presets import preset_observation
 
-        options = _learner_options(args.algo, args.preset, _overrides(args))
+        options = _learner_options(args.algo, args.preset, config_overrides(args))
         args.observation = preset_observation(args.preset, args.algo, args.observation)
         env = make_env(args.case, args.reward_closer, args.max_cycles, args.observation)
         learner = cls.from_options(env, options, seed=args.seed)
@@ -177,7 +126,7 @@ def train(args: argparse.Namespace) -> int:
             "algo": args.algo, "case": args.case, "episodes": target, "seed": args.seed,
             "preset": args.preset, "reward_closer": args.reward_closer, "max_cycles": args.max_cycles,
             "observation": args.observation,
-            "options": _overrides(args), "config": dataclasses.asdict(learner.config),
+            "options": config_overrides(args), "config": dataclasses.asdict(learner.config),
             "checkpoint": checkpoint.name,
         }
         remove(existing)
@@ -255,5 +204,5 @@ def register(subparsers) -> None:
     parser.add_argument("--tensorboard", default=None, metavar="DIR",
                         help="also write TensorBoard scalars to DIR (needs the tensorboard package)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    _add_config_options(parser)
+    add_config_options(parser)
     parser.set_defaults(func=train)
