@@ -144,3 +144,22 @@ def require(*modules: str) -> None:
     for name in modules:
         if importlib.util.find_spec(name) is None:
             raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+
+
+def tensorboard_writer_class():
+    """torch's TensorBoard ``SummaryWriter``, or an ImportError that says what to install."""
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError as err:
+        raise ImportError(
+            "TensorBoard logging needs torch and the tensorboard package: pip install tensorboard "
+            f"(or leave tensorboard=None); import failed with: {err}"
+        ) from err
+    return SummaryWriter
+
+
+def tensorboard_writer(directory: str | Path | None):
+    """A TensorBoard ``SummaryWriter`` for ``directory``, or None."""
+    if directory is None:
+        return None
+    return tensorboard_writer_class()(str(directory))

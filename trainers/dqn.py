@@ -38,15 +38,10 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import setting
+from warehouse_rl.checkpoints import UNREADABLE, CheckpointError, check_checkpoint_path
 from warehouse_rl.common import EpisodeStats
 from warehouse_rl.files import atomic_file
-from warehouse_rl.independent import (
-    UNREADABLE,
-    CheckpointError,
-    IndependentLearner,
-    LearnerConfig,
-    check_checkpoint_path,
-)
+from warehouse_rl.independent import IndependentLearner, LearnerConfig
 from warehouse_rl.q_networks import ADAM_BETAS, ADAM_EPS, make_networks
 from warehouse_rl.replay import Minibatch, ReplayMemory
 

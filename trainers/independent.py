@@ -24,10 +24,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import pickle
-import struct
-import zipfile
-import zlib
 from collections import deque
 from collections.abc import Callable, Mapping
 from contextlib import nullcontext
@@ -38,14 +34,12 @@ from typing import Literal
 import numpy as np
 from gymnasium import spaces
 
-from warehouse_env.validation import check_choice, check_dataclass, check_int, check_number, doc_of, setting
-from warehouse_rl.common import EpisodeLog, EpisodeStats
-
-CHECKPOINT_FORMAT = "warehouse-rl-checkpoint"
-"""The ``format`` entry of every checkpoint this package writes."""
+from warehouse_env.validation import check_choice, check_dataclass, check_int, check_number, setting
+from warehouse_rl.checkpoints import CHECKPOINT_FORMAT, UNREADABLE, CheckpointError, check_checkpoint_path
+from warehouse_rl.common import EpisodeLog, EpisodeStats, tensorboard_writer
 
 __all__ = ["CHECKPOINT_FORMAT", "UNREADABLE", "CheckpointError", "IndependentLearner", "LearnerConfig",
-           "check_aec_env", "check_checkpoint_path", "check_choice", "check_int", "check_number", "field_docs"]
+           "check_aec_env", "check_checkpoint_path", "check_choice", "check_int", "check_number"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -109,33 +103,6 @@ def check_aec_env(env, *, box_only: bool) -> None:
                 f"{' or '.join(s.__name__ for s in allowed)} observations (a Dict space, e.g. with an "
                 "action mask, is not supported)"
             )
-
-
-def field_docs(config_cls) -> dict[str, str]:
-    """The documentation of each field of a config dataclass: its :func:`setting` metadata, or, for a
-    field declared without one (the shared-policy configs), the docstring under it in the source."""
-    docs = {f.name: doc_of(f) for f in dataclasses.fields(config_cls)}
-    if all(docs.values()):
-        return docs
-    return {**_docstrings(config_cls), **{name: doc for name, doc in docs.items() if doc}}
-
-
-def _docstrings(config_cls) -> dict[str, str]:
-    """The docstring under each field of a dataclass, read from its source."""
-    import ast
-    import inspect
-
-    docs: dict[str, str] = {}
-    for klass in reversed(config_cls.__mro__):
-        if not dataclasses.is_dataclass(klass):
-            continue
-        body = ast.parse(inspect.getsource(klass)).body[0].body
-        for node, after in zip(body, body[1:]):
-            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
-                    and isinstance(after.value.value, str)):
-                docs[node.target.id] = " ".join(after.value.value.split())
-    return docs
 
 
 def _env_generator(env):
@@ -237,7 +204,7 @@ class IndependentLearner:
         training there.
         """
         check_int("episodes", episodes, minimum=0)
-        writer = _tensorboard_writer(tensorboard)
+        writer = tensorboard_writer(tensorboard)
         from tqdm.auto import tqdm
 
         env = self.env
@@ -379,39 +346,3 @@ class IndependentLearner:
             rng.bit_generator.state = rng_state
         learner._env_state = json.loads(state["env_rng"])
         return learner
-
-
-class CheckpointError(ValueError):
-    """A checkpoint file that cannot be loaded: the message names the file and what is wrong."""
-
-
-UNREADABLE = (OSError, ValueError, KeyError, TypeError, IndexError, EOFError, RuntimeError,
-              zipfile.BadZipFile, zlib.error, struct.error, pickle.UnpicklingError)
-"""What reading a damaged or foreign checkpoint can raise (numpy, zipfile, zlib, json, torch)."""
-
-
-def check_checkpoint_path(path: str | Path) -> Path:
-    """The checkpoint path, or a clear error when there is no such file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}: give the path a learner's save() wrote")
-    return path
-
-
-def tensorboard_writer_class():
-    """torch's TensorBoard ``SummaryWriter``, or an ImportError that says what to install."""
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError as err:
-        raise ImportError(
-            "TensorBoard logging needs torch and the tensorboard package: pip install tensorboard "
-            f"(or leave tensorboard=None); import failed with: {err}"
-        ) from err
-    return SummaryWriter
-
-
-def _tensorboard_writer(directory: str | Path | None):
-    """A TensorBoard ``SummaryWriter`` for ``directory``, or None."""
-    if directory is None:
-        return None
-    return tensorboard_writer_class()(str(directory))

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from warehouse_rl.independent import CheckpointError
+from warehouse_rl.checkpoints import CheckpointError
 from warehouse_rl.q_networks import ADAM_BETAS, ADAM_EPS, linear_init
 
 

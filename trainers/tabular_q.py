@@ -22,14 +22,9 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import setting
+from warehouse_rl.checkpoints import UNREADABLE, CheckpointError, check_checkpoint_path
 from warehouse_rl.files import atomic_file
-from warehouse_rl.independent import (
-    UNREADABLE,
-    CheckpointError,
-    IndependentLearner,
-    LearnerConfig,
-    check_checkpoint_path,
-)
+from warehouse_rl.independent import IndependentLearner, LearnerConfig
 
 
 @dataclass(frozen=True, kw_only=True)

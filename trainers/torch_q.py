@@ -15,7 +15,7 @@ import copy
 import numpy as np
 import torch
 
-from warehouse_rl.independent import CheckpointError
+from warehouse_rl.checkpoints import CheckpointError
 from warehouse_rl.q_networks import ADAM_BETAS, ADAM_EPS, linear_init
 
 

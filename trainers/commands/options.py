@@ -2,7 +2,7 @@
 
 Every field of every registered learner's config is a ``train`` option
 (:func:`add_config_options`), one argument group per learner, its help the
-field's documentation (:func:`warehouse_rl.independent.field_docs`), its type
+field's documentation (:func:`field_docs`), its type
 and choices its annotation: nothing is written twice. ``reproduce`` and
 ``sweep`` share :func:`add_run_options` and :func:`check_run_options`.
 """
@@ -14,7 +14,7 @@ import dataclasses
 import textwrap
 
 from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig
-from warehouse_env.validation import check_int, choices, field_hints, parse_bool
+from warehouse_env.validation import check_int, choices, doc_of, field_hints, parse_bool
 
 CONFIG_FILE = "config.json"
 """The run's settings, in every run folder that ``train`` writes."""
@@ -37,6 +37,33 @@ def parse_int_list(text: str, name: str) -> list[int]:
     if len(set(values)) != len(values):
         raise ValueError(f"--{name} lists a value twice: {text!r}")
     return values
+
+
+def field_docs(config_cls) -> dict[str, str]:
+    """The documentation of each field of a config dataclass: its :func:`setting` metadata, or, for a
+    field declared without one (the shared-policy configs), the docstring under it in the source."""
+    docs = {f.name: doc_of(f) for f in dataclasses.fields(config_cls)}
+    if all(docs.values()):
+        return docs
+    return {**_docstrings(config_cls), **{name: doc for name, doc in docs.items() if doc}}
+
+
+def _docstrings(config_cls) -> dict[str, str]:
+    """The docstring under each field of a dataclass, read from its source."""
+    import ast
+    import inspect
+
+    docs: dict[str, str] = {}
+    for klass in reversed(config_cls.__mro__):
+        if not dataclasses.is_dataclass(klass):
+            continue
+        body = ast.parse(inspect.getsource(klass)).body[0].body
+        for node, after in zip(body, body[1:]):
+            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
+                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
+                    and isinstance(after.value.value, str)):
+                docs[node.target.id] = " ".join(after.value.value.split())
+    return docs
 
 
 def _bool_option(text: str) -> bool:
@@ -65,8 +92,6 @@ def add_config_options(parser: argparse.ArgumentParser) -> None:
     A field that several learners share (``--alpha``) is in the group of the
     first; its help lists the default of each learner that has it.
     """
-    from warehouse_rl.independent import field_docs
-
     configs = _learner_configs()
     defaults: dict[str, dict] = {}
     for algorithm, config in configs.items():

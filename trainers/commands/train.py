@@ -67,9 +67,8 @@ def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) ->
 
 def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
-    from warehouse_rl.common import read_log
+    from warehouse_rl.common import read_log, tensorboard_writer_class
     from warehouse_rl.files import write_text
-    from warehouse_rl.independent import tensorboard_writer_class
     from warehouse_rl.registry import learner_class
     from warehouse_rl.runs import (
         StopRequest,
