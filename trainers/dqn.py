@@ -112,6 +112,7 @@ class DQNLearner(IndependentLearner):
         self._minibatch = Minibatch(n, config.batch_size, self.n_in)
         self._pending = np.zeros(n, dtype=bool)
         """The agents with a transition stored since their last learning step."""
+        self._everyone = np.arange(n)
 
     def _vector(self, observation) -> np.ndarray:
         return np.asarray(observation, dtype=np.float32).reshape(self.n_in)
@@ -160,21 +161,24 @@ class DQNLearner(IndependentLearner):
         """Algorithm 2's learning of every agent with a new transition: minibatch, targets, step, sync."""
         new, memory, nets, config = self._pending, self.memory, self.nets, self.config
         learning = new & (memory.size >= config.learning_starts)
-        if learning.any():
-            mask = None if learning.all() else learning.copy()
-            for _ in range(config.gradient_steps):
-                # sample a random minibatch of B transitions (s_j, a_j, r_j, s_j+1) from D_i
-                batch = memory.sample(np.flatnonzero(learning), self._rngs, self._minibatch,
-                                      newest=config.combined_replay)
-                # y_j = r_j if s_j+1 is terminal, else r_j + gamma * max_a' Q'_i(s_j+1, a')
-                y = nets.targets(batch)
-                if config.per_sample:  # the report's literal reading: a step on each j in turn
-                    for j in range(config.batch_size):
-                        nets.gradient_step(batch.obs[:, j:j + 1], batch.action[:, j:j + 1], y[:, j:j + 1], mask)
-                else:  # a gradient descent step on the mean of (y_j - Q_i(s_j, a_j))^2 over the minibatch
-                    nets.gradient_step(batch.obs, batch.action, y, mask)
+        learners = np.count_nonzero(learning)
+        if learners:
+            mask = None if learners == len(new) else learning.copy()
+            agents = self._everyone if mask is None else np.flatnonzero(learning)
+            with nets.training():
+                for _ in range(config.gradient_steps):
+                    # sample a random minibatch of B transitions (s_j, a_j, r_j, s_j+1) from D_i
+                    batch = memory.sample(agents, self._rngs, self._minibatch, newest=config.combined_replay)
+                    # y_j = r_j if s_j+1 is terminal, else r_j + gamma * max_a' Q'_i(s_j+1, a')
+                    y = nets.targets(batch)
+                    if config.per_sample:  # the report's literal reading: a step on each j in turn
+                        for j in range(config.batch_size):
+                            s, a = batch.obs[:, j:j + 1], batch.action[:, j:j + 1]
+                            nets.gradient_step(s, a, y[:, j:j + 1], mask)
+                    else:  # a gradient descent step on the mean of (y_j - Q_i(s_j, a_j))^2 over the minibatch
+                        nets.gradient_step(batch.obs, batch.action, y, mask)
         sync = new & (memory.added % config.target_sync == 0)
-        if sync.any():
+        if np.count_nonzero(sync):
             nets.sync(sync)  # every C steps of agent i: Q'_i = Q_i
         new.fill(False)
 

@@ -12,6 +12,8 @@ network and optimiser state (nothing shared between agents), and offers:
   every agent in ``mask`` (bool ``(n,)``, None for all);
 - ``sync(mask)``: copy the policy networks of the agents in ``mask`` into their
   target networks;
+- ``training()``: the context that ``targets`` and ``gradient_step`` run in
+  (the stacked backend's inference mode; nothing for the torch backend);
 - ``state_dict()`` and ``load_state_dict(state)`` for checkpoints.
 
 :data:`BACKENDS` names them: ``"stacked"`` (:mod:`warehouse_rl.stacked_q`, the

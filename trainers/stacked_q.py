@@ -131,6 +131,13 @@ class StackedQNetworks:
         parts = [torch.empty(view.shape) for view in views]
         return parts, [part.flatten(1) for part in parts]
 
+    @staticmethod
+    def training():
+        """The context of :meth:`targets` and :meth:`gradient_step`: inference mode, which spares every
+        operation autograd's bookkeeping (nothing here needs autograd; the tensors that outlive a step
+        are made outside it)."""
+        return torch.inference_mode()
+
     def buffers(self, batch: int) -> StepBuffers:
         """The :class:`StepBuffers` of minibatches of ``batch`` (made at the first step of that size)."""
         buffers = self._buffers.get(batch)
@@ -171,10 +178,9 @@ class StackedQNetworks:
         that pass. ``y`` lives in :meth:`buffers` of ``B``: the next call overwrites it.
         """
         buffers = self.buffers(batch.size)
-        with torch.inference_mode():
-            self.forward(self.both_layers, batch.both_obs, buffers.both_pass)
-            torch.amax(buffers.next_q, 2, out=buffers.next_q_max)
-            torch.addcmul(batch.reward, batch.not_done, buffers.next_q_max, value=self.config.gamma, out=buffers.y)
+        self.forward(self.both_layers, batch.both_obs, buffers.both_pass)
+        torch.amax(buffers.next_q, 2, out=buffers.next_q_max)
+        torch.addcmul(batch.reward, batch.not_done, buffers.next_q_max, value=self.config.gamma, out=buffers.y)
         self._passed = batch
         return buffers.y
 
@@ -186,14 +192,13 @@ class StackedQNetworks:
         """
         buffers = self.buffers(obs.shape[1])
         batch, self._passed = self._passed, None
-        with torch.inference_mode():
-            if batch is not None and obs is batch.obs:  # the policy's pass of :meth:`targets` stands
-                self._backward(batch.obs_t, action, y, buffers.policy_pass, buffers.policy_hidden_t, buffers)
-            else:
-                q, h1, h2 = self.forward(self.param_layers, obs, buffers.policy_pass)
-                self._backward(obs.transpose(1, 2), action, y, (q, h1, h2), (h1.transpose(1, 2),
-                                                                            h2.transpose(1, 2)), buffers)
-            self._optimizer_step(None if mask is None else np.asarray(mask))
+        if batch is not None and obs is batch.obs:  # the policy's pass of :meth:`targets` stands
+            self._backward(batch.obs_t, action, y, buffers.policy_pass, buffers.policy_hidden_t, buffers)
+        else:
+            q, h1, h2 = self.forward(self.param_layers, obs, buffers.policy_pass)
+            self._backward(obs.transpose(1, 2), action, y, (q, h1, h2), (h1.transpose(1, 2), h2.transpose(1, 2)),
+                           buffers)
+        self._optimizer_step(None if mask is None else np.asarray(mask))
 
     def _backward(self, obs_t, action, y, policy_pass, hidden_t, buffers: StepBuffers) -> None:
         """The gradient of the mean of ``(y - Q(s, a))^2`` over each agent's batch, into ``grad``.

@@ -10,6 +10,7 @@ times slower.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 
 import numpy as np
@@ -43,6 +44,11 @@ class TorchQNetworks:
                                                         eps=ADAM_EPS, foreach=False))
             else:
                 self.optimizers.append(torch.optim.SGD(net.parameters(), lr=config.alpha))
+
+    @staticmethod
+    def training():
+        """The context of training: nothing to set (autograd stays on)."""
+        return contextlib.nullcontext()
 
     def q_values(self, i: int, x: np.ndarray) -> np.ndarray:
         with torch.no_grad():
