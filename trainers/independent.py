@@ -15,8 +15,13 @@ Seeding: the learner's seed spawns one ``numpy.random.Generator`` per agent
 evaluation, and the seed of the ``torch.Generator`` that initialises networks.
 The env is reset with the learner's seed once, at the first training episode;
 later episodes call ``reset()`` without a seed, so the env's own stream
-continues. The env's generator state is kept in checkpoints, so training,
-saving, loading and training on gives the same result as training in one go.
+continues. The env's generator state (``env.unwrapped.np_random``, the one
+thing read past the AEC API) is kept in checkpoints, so training, saving,
+loading and training on gives the same result as training in one go. Seeding
+every episode from the learner's seed and the episode number instead would
+make that state unneeded and keep the logs of fixed maps, but change every log
+of ``random_maps`` (each reset draws a map from the env's stream) and of envs
+that draw during an episode.
 """
 
 from __future__ import annotations
