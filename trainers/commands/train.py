@@ -18,68 +18,16 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import typing
 from pathlib import Path
 
+from warehouse_env.validation import check_int
 from warehouse_rl.commands.helpers import make_env, optimum, summary
+from warehouse_rl.commands.options import CONFIG_FILE, LOG_FILE, add_config_options, config_overrides
 from warehouse_rl.common import require
 from warehouse_rl.runs import DEFAULT_CHECKPOINT_EVERY
 
-CONFIG_FILE = "config.json"
-LOG_FILE = "episodes.csv"
 RUN_DEFAULTS = {"algo": "dqn", "case": 5, "seed": 0, "preset": "paper", "reward_closer": 0.0, "max_cycles": 500}
 """The defaults of the options that ``--resume`` takes from the run instead."""
-
-
-def _option_fields() -> dict[str, dict]:
-    """Every config field of every registered learner: its type, choices, help, and which learners use it."""
-    from warehouse_rl.independent import field_docs
-    from warehouse_rl.registry import ALGORITHMS
-
-    fields: dict[str, dict] = {}
-    for name in ALGORITHMS:
-        try:
-            cls = ALGORITHMS[name]
-        except ImportError:
-            continue
-        docs = field_docs(cls.Config)
-        hints = typing.get_type_hints(cls.Config)
-        for f in dataclasses.fields(cls.Config):
-            entry = fields.setdefault(f.name, {"algorithms": {}, "doc": docs.get(f.name, ""), "hint": hints[f.name]})
-            entry["algorithms"][name] = f.default
-    return fields
-
-
-def _parse_bool(text: str) -> bool:
-    lowered = text.lower()
-    if lowered in ("true", "1", "yes", "on"):
-        return True
-    if lowered in ("false", "0", "no", "off"):
-        return False
-    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
-
-
-def _add_config_options(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group(
-        "learner options", "fields of the learner's config; left out, each takes the --preset's value "
-        "(the defaults shown are the report's, i.e. --preset paper)")
-    for name, entry in _option_fields().items():
-        defaults = entry["algorithms"]
-        example = next(iter(defaults.values()))
-        kwargs: dict = {"default": None, "dest": f"opt_{name}"}
-        if typing.get_origin(entry["hint"]) is typing.Literal:
-            kwargs["choices"] = typing.get_args(entry["hint"])
-        elif isinstance(example, bool):
-            kwargs.update(type=_parse_bool, metavar="{true,false}")
-        else:
-            kwargs.update(type=type(example), metavar=type(example).__name__.upper())
-        where = ", ".join(f"{algo}: {value}" for algo, value in defaults.items())
-        doc = entry["doc"].replace("%", "%%")
-        group.add_argument(f"--{name.replace('_', '-')}", help=f"{doc} [{where}]", **kwargs)
-
-
-def _overrides(args: argparse.Namespace) -> dict:
-    return {k[4:]: v for k, v in vars(args).items() if k.startswith("opt_") and v is not None}
 
 
 def _learner_options(algorithm: str, preset: str, overrides: dict) -> dict:
@@ -106,7 +54,7 @@ def _resolve(args: argparse.Namespace) -> None:
 def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) -> None:
     """``--resume`` keeps the run's settings: an error for any given option that differs from them."""
     given = {name: getattr(args, name) for name in (*RUN_DEFAULTS, "observation") if getattr(args, name) is not None}
-    given.update({f"config.{k}": v for k, v in _overrides(args).items()})
+    given.update({f"config.{k}": v for k, v in config_overrides(args).items()})
     for name, value in given.items():
         kept = saved["config"].get(name[7:]) if name.startswith("config.") else saved.get(name)
         if isinstance(kept, list):
@@ -119,9 +67,8 @@ def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) ->
 
 def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
-    from warehouse_rl.common import read_log
+    from warehouse_rl.common import read_log, tensorboard_writer_class
     from warehouse_rl.files import write_text
-    from warehouse_rl.independent import check_int, tensorboard_writer_class
     from warehouse_rl.registry import learner_class
     from warehouse_rl.runs import (
         StopRequest,
@@ -168,7 +115,7 @@ def train(args: argparse.Namespace) -> int:
         existing = refuse_existing(out, [LOG_FILE, CONFIG_FILE, "checkpoint.*"], force=args.force, resume=False)
         from warehouse_rl.presets import preset_observation
 
-        options = _learner_options(args.algo, args.preset, _overrides(args))
+        options = _learner_options(args.algo, args.preset, config_overrides(args))
         args.observation = preset_observation(args.preset, args.algo, args.observation)
         env = make_env(args.case, args.reward_closer, args.max_cycles, args.observation)
         learner = cls.from_options(env, options, seed=args.seed)
@@ -178,7 +125,7 @@ def train(args: argparse.Namespace) -> int:
             "algo": args.algo, "case": args.case, "episodes": target, "seed": args.seed,
             "preset": args.preset, "reward_closer": args.reward_closer, "max_cycles": args.max_cycles,
             "observation": args.observation,
-            "options": _overrides(args), "config": dataclasses.asdict(learner.config),
+            "options": config_overrides(args), "config": dataclasses.asdict(learner.config),
             "checkpoint": checkpoint.name,
         }
         remove(existing)
@@ -206,16 +153,16 @@ def train(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add the ``train`` sub-command."""
     from warehouse_env.config import OBSERVATION_MODES
-    from warehouse_rl.presets import PRESETS, observation_defaults
+    from warehouse_rl.presets import PRESETS, observation_defaults, preset_help
     from warehouse_rl.registry import ALGORITHMS
+    from warehouse_rl.report import CASE_NUMBERS, case_help
 
     parser = subparsers.add_parser(
         "train", help="train one learner on one of the report's cases",
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--case", type=int, choices=(1, 2, 3, 4, 5), default=None,
-                        help="the report's case (Table III): 1 one robot, 2-3 two robots, 4 four robots without "
-                             f"obstacles, 5 four robots with obstacles (default: {RUN_DEFAULTS['case']})")
+    parser.add_argument("--case", type=int, choices=CASE_NUMBERS, default=None,
+                        help=f"{case_help()} (default: {RUN_DEFAULTS['case']})")
     trainable = tuple(name for name in ALGORITHMS if getattr(ALGORITHMS[name], "episode_budget", True))
     parser.add_argument("--algo", choices=trainable, default=None,
                         help=f"the learner (warehouse_rl.registry): q independent tabular Q-learning, dqn independent "
@@ -228,8 +175,7 @@ def register(subparsers) -> None:
                         help="seeds the learner and the env, and so every random draw (default: "
                              f"{RUN_DEFAULTS['seed']})")
     parser.add_argument("--preset", choices=tuple(PRESETS), default=None,
-                        help="paper: the report's Table II; tuned: our measured settings (default: "
-                             f"{RUN_DEFAULTS['preset']})")
+                        help=f"{preset_help()} (default: {RUN_DEFAULTS['preset']})")
     parser.add_argument("--out", default="runs/train",
                         help="folder for episodes.csv, the checkpoint and config.json (default: %(default)s)")
     parser.add_argument("--reward-closer", type=float, default=None,
@@ -257,5 +203,5 @@ def register(subparsers) -> None:
     parser.add_argument("--tensorboard", default=None, metavar="DIR",
                         help="also write TensorBoard scalars to DIR (needs the tensorboard package)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
-    _add_config_options(parser)
+    add_config_options(parser)
     parser.set_defaults(func=train)
