@@ -168,10 +168,12 @@ class DoNothingAEC(AECEnv):
 class CoreFloorAEC(DoNothingAEC):
     """The do-nothing floor plus the work no adapter over our core can avoid.
 
-    Each step applies the acting robot's move with ``Warehouse.move`` (a robot
-    already done stays put) and each ``observe`` runs our observation encoder;
-    the episode still ends only at ``max_cycles``. ``raw_env`` over this floor
-    is the cost of the AEC adapter itself: its bookkeeping and safety checks.
+    Each step plays the acting robot's turn with the core's
+    ``Warehouse.play_turn`` (its move, the turn order, the end of the cycle:
+    who ends, truncation at ``max_cycles``), a robot whose episode ended takes
+    its None step and leaves, and each ``observe`` runs our observation
+    encoder. ``raw_env`` over this floor is the cost of the AEC adapter
+    itself: its infos, reward dicts and safety checks.
     """
 
     metadata = {"name": "core_floor_v0", "render_modes": []}
@@ -189,13 +191,27 @@ class CoreFloorAEC(DoNothingAEC):
     def reset(self, seed: int | None = None, options: dict | None = None) -> None:
         super().reset(seed, options)
         self._world.reset()
+        self._ending: list[str] = []
 
     def step(self, action) -> None:
-        if action is not None:
-            i = self._index[self.agent_selection]
-            if not self._world.done[i]:
-                self._world.move(i, action)
-        super().step(action)
+        names, world = self.possible_agents, self._world
+        if self._ending:
+            agent = self._ending.pop(0)
+            for table in (self.rewards, self._cumulative_rewards, self.terminations, self.truncations,
+                          self.infos):
+                del table[agent]
+            self.agents.remove(agent)
+            if self.agents:
+                self.agent_selection = self._ending[0] if self._ending else names[world.order[0]]
+            return
+        _, ending = world.play_turn(action)
+        if ending:
+            for i in ending:
+                (self.terminations if world.done[i] else self.truncations)[names[i]] = True
+            self._ending = [names[i] for i in ending]
+            self.agent_selection = self._ending[0]
+        else:
+            self.agent_selection = names[world.order[world.turn]]
 
 
 def aec_steps(env: AECEnv, actions: list[int], seed: int, chunk: int = 256):

@@ -11,8 +11,9 @@ from __future__ import annotations
 import pettingzoo
 
 from warehouse_env import layouts
+from warehouse_env.aec import WarehouseEnv
 from warehouse_env.config import WarehouseConfig, paper_case
-from warehouse_env.env import WarehouseEnv, WarehouseParallelEnv
+from warehouse_env.parallel import WarehouseParallelEnv
 from warehouse_env.vector import vector_env
 
 __version__ = "0.1.0"

@@ -1,255 +1,314 @@
-"""The rules of the warehouse world: numpy state and one move function.
+"""The rules of the warehouse world, once: a frozen layout, the state of one episode, and its moves and cycles.
 
-This module knows nothing of PettingZoo. The AEC env, its parallel form, the
-planner and any batch simulator drive the same :class:`Warehouse`, so the rules
-of the world exist once, here.
+This module knows nothing of PettingZoo. :class:`Layout` is what a map fixes
+(size, obstacles, spawns, goals, rewards, the open moves of every cell,
+shortest-path distances); :class:`Warehouse` is one episode on a layout: the
+occupancy array, the robots' cells, done flags and counters, and the rules of
+a cycle (whose turn it is, who is skipped, who ends at the end of a cycle,
+truncation at ``max_cycles``, ``fixed_agents``, the episode summary). The AEC
+env, its parallel form, the planner and the benchmark floors all drive these
+methods; :mod:`warehouse_env.batch` runs the same rules over K warehouses
+(the equivalence tests bind the two).
 
 Coordinates are ``(row, col)``, row 0 at the top, col 0 at the left.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-Cell = tuple[int, int]
+from warehouse_env.geometry import (
+    ACTION_NAMES,
+    DELTAS,
+    N_ACTIONS,
+    Cell,
+    connected_components,
+    open_moves,
+    shortest_distances,
+)
+
+__all__ = [
+    "ACTION_NAMES", "BLOCKED", "DELIVERED", "DELTAS", "DOWN", "EMPTY", "LEFT", "MOVED", "N_ACTIONS", "OBSTACLE",
+    "RIGHT", "ROBOT", "SELF", "UP", "Cell", "Layout", "Warehouse", "connected_components", "open_moves",
+    "shortest_distances",
+]
 
 RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
-ACTION_NAMES = ("right", "left", "up", "down")
-DELTAS: tuple[Cell, ...] = ((0, 1), (0, -1), (-1, 0), (1, 0))
-N_ACTIONS = 4
 
-# Cell codes of the report's observation matrix.
+# Cell codes of the report's observation matrix (and of Warehouse.cells).
 EMPTY, SELF, ROBOT, OBSTACLE = 0, 1, 2, 3
 
 # Outcomes of one move (the report's Table I).
 MOVED, BLOCKED, DELIVERED = 0, 1, 2
 
-_FREE, _WALL = -1, -2
 
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """What one map fixes for every episode on it (build it with :meth:`of`; never mutate it).
 
-def _flood(blocked: list, rows: int, cols: int, flat: list, start: Cell, value) -> None:
-    """Breadth-first search from ``start`` over the free cells of ``blocked`` (rows of bools).
-
-    ``flat`` holds one value per cell, -1 where unvisited; ``start`` must be set
-    already. Each newly reached cell gets ``value(v)``, ``v`` the value of the
-    cell it is reached from.
+    ``targets[r][c][a]`` is the cell action ``a`` leads to from ``(r, c)``
+    and that cell in padded coordinates (``pad`` added), or None where the
+    grid's edge or an obstacle blocks it; ``masks[r][c]`` the
+    same as a read-only int8 ``(4,)`` action mask; ``distances[i][r][c]``
+    robot ``i``'s shortest-path moves to its goal (-1: unreachable), kept
+    only when ``reward_closer`` asks for shaping (else None).
     """
-    queue = deque([start])
-    while queue:
-        r, c = queue.popleft()
-        v = value(flat[r * cols + c])
-        for dr, dc in DELTAS:
-            nr, nc = r + dr, c + dc
-            if 0 <= nr < rows and 0 <= nc < cols and not blocked[nr][nc]:
-                k = nr * cols + nc
-                if flat[k] < 0:
-                    flat[k] = v
-                    queue.append((nr, nc))
 
+    obstacles: np.ndarray
+    spawns: tuple[Cell, ...]
+    goals: tuple[Cell, ...]
+    rewards: tuple[float, float, float]
+    reward_closer: float
+    remove_finished: bool
+    pad: int
+    base_cells: np.ndarray
+    """int8 ``(rows + 2 pad, cols + 2 pad)``: OBSTACLE on obstacles and the border, EMPTY elsewhere (read-only)."""
+    targets: tuple
+    masks: tuple
+    distances: tuple | None
 
-def shortest_distances(obstacles: np.ndarray, source: Cell) -> np.ndarray:
-    """Moves needed from every cell to ``source`` around static obstacles.
+    @classmethod
+    def of(cls, obstacles: np.ndarray, spawns: Sequence[Cell], goals: Sequence[Cell], *,
+           rewards: tuple[float, float, float] = (-0.1, -2.0, 10.0), reward_closer: float = 0.0,
+           remove_finished: bool = False, pad: int = 0) -> Layout:
+        """The layout of a map: bool ``(rows, cols)`` obstacles, one spawn and goal per robot."""
+        obstacles = np.array(obstacles, dtype=bool)
+        obstacles.flags.writeable = False
+        goals = tuple((int(r), int(c)) for r, c in goals)
+        moves = open_moves(obstacles)
+        moves.flags.writeable = False
+        targets = tuple(
+            tuple(tuple(((r + dr, c + dc), (r + dr + pad, c + dc + pad)) if moves[r, c, a] else None
+                        for a, (dr, dc) in enumerate(DELTAS))
+                  for c in range(obstacles.shape[1]))
+            for r in range(obstacles.shape[0])
+        )
+        distances = tuple(shortest_distances(obstacles, g).tolist() for g in goals) if reward_closer else None
+        rows, cols = obstacles.shape
+        base = np.full((rows + 2 * pad, cols + 2 * pad), OBSTACLE, dtype=np.int8)
+        base[pad : pad + rows, pad : pad + cols] = np.where(obstacles, OBSTACLE, EMPTY)
+        base.flags.writeable = False
+        return cls(
+            obstacles=obstacles, spawns=tuple((int(r), int(c)) for r, c in spawns), goals=goals,
+            rewards=tuple(float(r) for r in rewards), reward_closer=float(reward_closer),
+            remove_finished=bool(remove_finished), pad=int(pad), base_cells=base, targets=targets,
+            masks=tuple(tuple(row) for row in moves), distances=distances,
+        )
 
-    Returns an int32 array shaped like ``obstacles``; -1 marks cells that cannot
-    reach ``source``. Robots are ignored: this is the single-robot distance.
-    """
-    rows, cols = obstacles.shape
-    flat = [-1] * (rows * cols)
-    r0, c0 = source
-    flat[r0 * cols + c0] = 0
-    _flood(obstacles.tolist(), rows, cols, flat, (r0, c0), lambda d: d + 1)
-    return np.asarray(flat, dtype=np.int32).reshape(rows, cols)
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.obstacles.shape
 
+    def outcome(self, i: int, here: Cell, action: int, cells: np.ndarray) -> tuple[Cell, int, float]:
+        """Robot ``i`` at ``here`` takes ``action``: ``(cell after, outcome, reward)``; nothing is changed.
 
-def connected_components(obstacles: np.ndarray) -> np.ndarray:
-    """Label of the 4-connected free region of every cell (-1 on obstacles)."""
-    rows, cols = obstacles.shape
-    blocked = obstacles.tolist()
-    label = [-1] * (rows * cols)
-    current = 0
-    for start in range(rows * cols):
-        r0, c0 = divmod(start, cols)
-        if blocked[r0][c0] or label[start] >= 0:
-            continue
-        label[start] = current
-        _flood(blocked, rows, cols, label, (r0, c0), lambda v: v)
-        current += 1
-    return np.asarray(label, dtype=np.int32).reshape(rows, cols)
-
-
-def open_moves(obstacles: np.ndarray) -> np.ndarray:
-    """int8 ``(rows, cols, 4)``: 1 where the action's move stays on the grid and off the obstacles.
-
-    These are the moves the map alone does not block (robots are not counted:
-    they move). The same test as :meth:`Warehouse.move` makes, without robots.
-    """
-    rows, cols = obstacles.shape
-    free = np.zeros((rows + 2, cols + 2), dtype=bool)
-    free[1:-1, 1:-1] = ~np.asarray(obstacles, dtype=bool)
-    moves = np.empty((rows, cols, N_ACTIONS), dtype=np.int8)
-    for a, (dr, dc) in enumerate(DELTAS):
-        moves[:, :, a] = free[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
-    return moves
+        The successor function of the rules, on ``cells`` (an occupancy array
+        padded by :attr:`pad`, nonzero where a robot stands; obstacles may be
+        marked too): a move off the grid, into an obstacle or into a robot's
+        cell is blocked (the robot stays, ``reward_blocked``); a move onto
+        the goal delivers; the shaping term ``reward_closer * (d_before -
+        d_after)`` is added to unblocked moves.
+        """
+        target = self.targets[here[0]][here[1]][action]
+        if target is None or cells[target[1]]:
+            return here, BLOCKED, self.rewards[BLOCKED]
+        there = target[0]
+        outcome = DELIVERED if there == self.goals[i] else MOVED
+        reward = self.rewards[outcome]
+        if self.distances is not None:
+            dist = self.distances[i]
+            reward += self.reward_closer * (dist[here[0]][here[1]] - dist[there[0]][there[1]])
+        return there, outcome, reward
 
 
 class Warehouse:
-    """State of one episode and the rules that change it.
+    """One episode on a :class:`Layout`: the state and the rules that change it.
 
-    Robots move one at a time through :meth:`move`; the caller decides the turn
-    order. A move that would leave the grid or enter an obstacle or another
-    robot's cell is blocked: the robot stays and a collision is counted. A robot
-    that enters its delivery point is done; it stays parked there (blocking the
-    cell) unless ``remove_finished`` is set, in which case it leaves the grid.
+    Robots move one at a time; robot_0, robot_1, ... take turns in index order
+    and a full pass over the robots still acting is one cycle. A robot that
+    delivers is done: it parks on its goal (blocking the cell) or, with
+    ``remove_finished``, leaves the grid; it moves no more. At the end of a
+    cycle the robots that delivered during it end (with ``fixed_agents``, all
+    end together once all have delivered), and after ``max_cycles`` cycles
+    every acting robot ends, truncated.
 
-    Arguments:
-        obstacles: bool array ``(rows, cols)``, True where a shelf stands.
-        spawns, goals: one ``(row, col)`` per robot, in turn order.
-        rewards: ``(moved, blocked, delivered)`` rewards of one move.
-        reward_closer: coefficient of the optional shaping term
-            ``reward_closer * (d_before - d_after)``, d the shortest-path
-            distance to the robot's delivery point (0 turns shaping off).
-        remove_finished: finished robots leave the grid instead of parking.
-        pad: width of the obstacle border kept around :attr:`grid` in
-            :attr:`padded` (for local views); 0 for none.
+    State (read it, never write it): ``cells`` int8, the only occupancy
+    array, ``(rows + 2 pad, cols + 2 pad)`` with EMPTY, ROBOT and OBSTACLE
+    codes (the border is OBSTACLE); ``positions`` list of ``(row, col)``;
+    ``done``, ``moves``, ``collisions``, ``returns`` lists per robot;
+    ``order`` the robots still acting, in turn order; ``turn`` the index in
+    ``order`` of the robot to act; ``cycle``; ``delivered_cycle`` per robot.
 
-    Attributes read by observers (never write them):
-        grid: int8 ``(rows, cols)`` with EMPTY, ROBOT and OBSTACLE codes.
-        padded: ``grid`` inside a border of OBSTACLE cells ``pad`` wide.
-        positions: list of ``(row, col)`` per robot.
-        done: list of bool per robot (reached its delivery point).
-        moves, collisions, returns: per-robot counters of the episode.
+    Arguments: ``obstacles``, ``spawns``, ``goals`` and the keywords of
+    :meth:`Layout.of`, plus ``max_cycles`` and ``fixed_agents``.
     """
 
-    def __init__(
-        self,
-        obstacles: np.ndarray,
-        spawns: Sequence[Cell],
-        goals: Sequence[Cell],
-        *,
-        rewards: tuple[float, float, float] = (-0.1, -2.0, 10.0),
-        reward_closer: float = 0.0,
-        remove_finished: bool = False,
-        pad: int = 0,
-    ):
-        self.rows, self.cols = obstacles.shape
+    def __init__(self, obstacles: np.ndarray, spawns: Sequence[Cell], goals: Sequence[Cell], *,
+                 rewards: tuple[float, float, float] = (-0.1, -2.0, 10.0), reward_closer: float = 0.0,
+                 remove_finished: bool = False, pad: int = 0, max_cycles: int = 500, fixed_agents: bool = False):
+        self.layout = Layout.of(obstacles, spawns, goals, rewards=rewards, reward_closer=reward_closer,
+                                remove_finished=remove_finished, pad=pad)
+        self.rows, self.cols = self.layout.shape
         self.n_robots = len(spawns)
-        self.rewards = tuple(float(r) for r in rewards)
-        self.reward_closer = float(reward_closer)
-        self.remove_finished = bool(remove_finished)
-        self.pad = int(pad)
-        self.padded = np.full(
-            (self.rows + 2 * self.pad, self.cols + 2 * self.pad), OBSTACLE, dtype=np.int8
-        )
-        self.grid = self._grid_view()
-        self.set_map(obstacles, spawns, goals)
+        self.max_cycles = int(max_cycles)
+        self.fixed_agents = bool(fixed_agents)
+        self.reset()
 
-    def _grid_view(self) -> np.ndarray:
-        """``grid`` as a view into ``padded``, so that one write updates both."""
-        return self.padded[self.pad : self.pad + self.rows, self.pad : self.pad + self.cols]
-
-    def __getstate__(self) -> dict:
-        """Pickle and deepcopy state; ``grid`` is left out (copying would cut it loose from ``padded``)."""
-        state = self.__dict__.copy()
-        del state["grid"]
-        return state
-
-    def __setstate__(self, state: dict) -> None:
-        """Restore a pickled or copied world, with ``grid`` a view into ``padded`` again."""
-        self.__dict__.update(state)
-        self.grid = self._grid_view()
-
-    def set_map(self, obstacles: np.ndarray, spawns: Sequence[Cell], goals: Sequence[Cell]):
+    def set_map(self, obstacles: np.ndarray, spawns: Sequence[Cell], goals: Sequence[Cell]) -> None:
         """Replace the map (same size and robot count); takes effect at :meth:`reset`."""
-        if obstacles.shape != (self.rows, self.cols) or len(spawns) != self.n_robots:
+        if np.shape(obstacles) != (self.rows, self.cols) or len(spawns) != self.n_robots:
             raise ValueError("set_map keeps the grid size and the number of robots")
-        self.obstacles = np.array(obstacles, dtype=bool)
-        self.spawns = tuple((int(r), int(c)) for r, c in spawns)
-        self.goals = tuple((int(r), int(c)) for r, c in goals)
-        self._base_cells = [_WALL if b else _FREE for b in self.obstacles.ravel().tolist()]
-        self._base_grid = np.where(self.obstacles, OBSTACLE, EMPTY).astype(np.int8)
-        self._distances = (
-            [shortest_distances(self.obstacles, g).tolist() for g in self.goals]
-            if self.reward_closer
-            else None
-        )
+        old = self.layout
+        self.layout = Layout.of(obstacles, spawns, goals, rewards=old.rewards, reward_closer=old.reward_closer,
+                                remove_finished=old.remove_finished, pad=old.pad)
+
+    # Read-only views of the layout, for observers and renderers.
+    obstacles = property(lambda self: self.layout.obstacles)
+    spawns = property(lambda self: self.layout.spawns)
+    goals = property(lambda self: self.layout.goals)
+    pad = property(lambda self: self.layout.pad)
 
     def reset(self) -> None:
-        """Put every robot back on its spawn; zero the counters."""
-        self.grid[:] = self._base_grid
-        cells = list(self._base_cells)
-        cols = self.cols
-        for i, (r, c) in enumerate(self.spawns):
-            cells[r * cols + c] = i
-            self.grid[r, c] = ROBOT
-        self._cells = cells
-        self.positions = list(self.spawns)
-        self.done = [False] * self.n_robots
-        self.moves = [0] * self.n_robots
-        self.collisions = [0] * self.n_robots
-        self.returns = [0.0] * self.n_robots
+        """Every robot on its spawn, counters zeroed, cycle 0, robot 0's turn."""
+        self.place(self.layout.spawns, (False,) * self.n_robots)
+        n = self.n_robots
+        self.moves = [0] * n
+        self.collisions = [0] * n
+        self.returns = [0.0] * n
+        self.delivered_cycle = [0] * n
+        self.order = list(range(n))
+        self.turn = 0
+        self.cycle = 0
+        self._arrived = False
+
+    def place(self, positions: Sequence[Cell], done: Sequence[bool]) -> None:
+        """Set the robots' cells and done flags (the occupancy follows; counters are left as they are)."""
+        layout = self.layout
+        p = layout.pad
+        cells = layout.base_cells.copy()
+        for (r, c), finished in zip(positions, done):
+            if not (finished and layout.remove_finished):
+                cells[r + p, c + p] = ROBOT
+        self.cells = cells
+        self.positions = list(positions)
+        self.done = list(done)
+
+    def restore(self, snapshot: tuple) -> None:
+        """:meth:`place` of a ``(positions, done)`` pair."""
+        self.place(*snapshot)
 
     def move(self, i: int, action: int) -> tuple[int, float]:
-        """Apply robot ``i``'s action; return ``(outcome, reward)``.
+        """Apply robot ``i``'s action; return ``(outcome, reward)`` (MOVED, BLOCKED or DELIVERED).
 
-        The outcome is MOVED, BLOCKED or DELIVERED. ``action`` must be a valid
-        int in 0..3 and robot ``i`` must not be done: the callers check.
+        ``action`` must be an int in 0..3 and robot ``i`` not done: the callers
+        check. The move is :meth:`Layout.outcome` on this state, then applied.
         """
-        r, c = self.positions[i]
-        dr, dc = DELTAS[action]
-        nr = r + dr
-        nc = c + dc
-        cols = self.cols
+        here = self.positions[i]
+        layout = self.layout
+        there, outcome, reward = layout.outcome(i, here, action, self.cells)
         self.moves[i] += 1
-        cells = self._cells
-        if 0 <= nr < self.rows and 0 <= nc < cols and cells[nr * cols + nc] == _FREE:
-            cells[r * cols + c] = _FREE
-            self.grid[r, c] = EMPTY
-            self.positions[i] = (nr, nc)
-            if (nr, nc) == self.goals[i]:
-                self.done[i] = True
-                outcome = DELIVERED
-                if not self.remove_finished:
-                    cells[nr * cols + nc] = i
-                    self.grid[nr, nc] = ROBOT
-            else:
-                outcome = MOVED
-                cells[nr * cols + nc] = i
-                self.grid[nr, nc] = ROBOT
-            reward = self.rewards[outcome]
-            if self._distances is not None:
-                dist = self._distances[i]
-                reward += self.reward_closer * (dist[r][c] - dist[nr][nc])
-        else:
-            self.collisions[i] += 1
-            outcome = BLOCKED
-            reward = self.rewards[BLOCKED]
         self.returns[i] += reward
+        if outcome == BLOCKED:
+            self.collisions[i] += 1
+            return outcome, reward
+        p, cells = layout.pad, self.cells
+        cells[here[0] + p, here[1] + p] = EMPTY
+        self.positions[i] = there
+        if outcome == DELIVERED:
+            self.done[i] = True
+            self.delivered_cycle[i] = self.cycle + 1
+            self._arrived = True
+            if layout.remove_finished:
+                return outcome, reward
+        cells[there[0] + p, there[1] + p] = ROBOT
         return outcome, reward
+
+    @property
+    def agent(self) -> int:
+        """The robot whose turn it is (-1 once no robot acts)."""
+        return self.order[self.turn] if self.order else -1
+
+    def play_turn(self, action: int) -> tuple[float, list[int] | None]:
+        """The robot whose turn it is takes ``action`` (ignored if it is done); the turn passes on.
+
+        Returns ``(reward, ending)``: the move's reward (0 for a done robot)
+        and, when this turn closed the cycle, the robots whose episode ends
+        there (see :meth:`close_cycle`), else None.
+        """
+        i = self.order[self.turn]
+        reward = 0.0 if self.done[i] else self.move(i, action)[1]
+        self.turn += 1
+        if self.turn < len(self.order):
+            return reward, None
+        return reward, self.close_cycle()
+
+    def close_cycle(self) -> list[int]:
+        """End the cycle; return the robots whose episode ends now, in turn order, and drop them from ``order``.
+
+        A robot that delivered ends (with ``fixed_agents``: every robot once
+        all have delivered); after ``max_cycles`` cycles every acting robot
+        ends. An ending robot is terminated if done, else truncated.
+        """
+        self.cycle += 1
+        self.turn = 0
+        truncate = self.cycle >= self.max_cycles
+        if not (truncate or self._arrived):
+            return []
+        self._arrived = False
+        done, order = self.done, self.order
+        if self.fixed_agents:
+            ending = list(order) if truncate or all(done) else []
+        else:
+            ending = [i for i in order if truncate or done[i]]
+        if ending:
+            self.order = [i for i in order if i not in ending]
+        return ending
 
     def on_grid(self, i: int) -> bool:
         """Whether robot ``i`` occupies a cell (False once removed)."""
-        r, c = self.positions[i]
-        return self._cells[r * self.cols + c] == i
+        return not (self.done[i] and self.layout.remove_finished)
 
     def occupancy(self) -> np.ndarray:
         """int16 ``(rows, cols)``: 0 free, ``i + 1`` robot ``i``, ``n_robots + 1`` obstacle."""
-        cells = np.asarray(self._cells, dtype=np.int16).reshape(self.rows, self.cols)
-        codes = np.where(cells == _FREE, 0, cells + 1)
-        return np.where(cells == _WALL, self.n_robots + 1, codes).astype(np.int16)
+        grid = np.where(self.layout.obstacles, self.n_robots + 1, 0).astype(np.int16)
+        for i, cell in enumerate(self.positions):
+            if self.on_grid(i):
+                grid[cell] = i + 1
+        return grid
 
-    def restore(self, snapshot: tuple) -> None:
-        """Set the robots to ``(positions, done)``, tuples per robot (counters are left as they are)."""
-        positions, done = snapshot
-        self.grid[:] = self._base_grid
-        cells = list(self._base_cells)
-        for i, ((r, c), finished) in enumerate(zip(positions, done)):
-            if finished and self.remove_finished:
-                continue
-            cells[r * self.cols + c] = i
-            self.grid[r, c] = ROBOT
-        self._cells = cells
-        self.positions = list(positions)
-        self.done = list(done)
+    def summary(self, agents: Sequence[str]) -> dict:
+        """Per-robot return, moves, collisions and delivery (keyed by ``agents``); success, makespan, sum of costs.
+
+        ``makespan`` is the cycle of the last delivery and ``sum_of_costs`` the
+        total moves of all robots; both are None unless every robot delivered.
+        """
+        success = all(self.done)
+        return {
+            "returns": dict(zip(agents, self.returns)),
+            "moves": dict(zip(agents, self.moves)),
+            "collisions": dict(zip(agents, self.collisions)),
+            "delivered": dict(zip(agents, self.done)),
+            "success": success,
+            "cycles": self.cycle,
+            "makespan": max(self.delivered_cycle) if success else None,
+            "sum_of_costs": sum(self.moves) if success else None,
+        }
+
+
+def next_mover(done: Sequence[bool], i: int) -> tuple[int, bool]:
+    """The robot that moves after robot ``i`` when done robots are skipped, and whether a new cycle starts.
+
+    The turn order of :class:`Warehouse` seen from the moves alone (a done
+    robot's turns change nothing): -1 when every robot is done.
+    """
+    n = len(done)
+    for j in range(i + 1, n):
+        if not done[j]:
+            return j, False
+    for j in range(n):
+        if not done[j]:
+            return j, True
+    return -1, True

@@ -22,7 +22,7 @@ class PaperEncoder:
         self.space = spaces.Box(0, 3, (world.rows, world.cols), dtype=np.int8)
 
     def __call__(self, i: int) -> np.ndarray:
-        obs = self.world.grid.copy()
+        obs = self.world.cells.copy()
         obs[self.world.positions[i]] = SELF
         return obs
 
@@ -37,7 +37,7 @@ class ChannelsEncoder:
     def __call__(self, i: int) -> np.ndarray:
         world = self.world
         obs = np.zeros(self.space.shape, dtype=np.float32)
-        grid = world.grid
+        grid = world.cells
         np.equal(grid, OBSTACLE, out=obs[0], casting="unsafe")
         np.equal(grid, ROBOT, out=obs[2], casting="unsafe")
         pos = world.positions[i]
@@ -57,7 +57,7 @@ class LocalEncoder:
 
     def __init__(self, world: Warehouse, radius: int):
         if world.pad != radius:
-            raise ValueError("the world must be padded by the view radius")
+            raise ValueError("the world's cells must be padded by the view radius")
         self.world = world
         self.radius = radius
         side = 2 * radius + 1
@@ -66,7 +66,7 @@ class LocalEncoder:
     def __call__(self, i: int) -> np.ndarray:
         world, p = self.world, self.radius
         r, c = world.positions[i]
-        window = world.padded[r : r + 2 * p + 1, c : c + 2 * p + 1]
+        window = world.cells[r : r + 2 * p + 1, c : c + 2 * p + 1]
         obs = np.zeros(self.space.shape, dtype=np.float32)
         np.equal(window, OBSTACLE, out=obs[0], casting="unsafe")
         np.equal(window, ROBOT, out=obs[1], casting="unsafe")

@@ -140,23 +140,13 @@ def run(args: argparse.Namespace) -> int:
     elif not plan.success:
         print("the best plan found leaves some robots undelivered (not proven that they cannot deliver)")
     if not args.no_frames:
-        moves = [""] + [", ".join(f"{agent} {ACTION_NAMES[a]}" for agent, a in cycle) for cycle in by_cycle(plan)]
+        moves = [""] + [", ".join(f"{agent} {ACTION_NAMES[a]}" for agent, a in cycle)
+                        for cycle in metrics["cycle_moves"]]
         for cycle, (frame, moved) in enumerate(zip(metrics["frames"], moves)):
             print(f"cycle {cycle}{': ' + moved if moved else ' (start)'}\n{frame}")
     if args.gif is not None or args.html is not None:
         write_replays(config, plan, args)
     return 0
-
-
-def by_cycle(plan: Plan) -> list[list[tuple[str, int]]]:
-    """The plan's ``(agent, action)`` pairs, one list per cycle."""
-    turn = {agent: k for k, agent in enumerate(plan.returns)}
-    cycles: list[list[tuple[str, int]]] = []
-    for agent, action in zip(plan.agents, plan.actions):
-        if not cycles or turn[agent] <= turn[cycles[-1][-1][0]]:
-            cycles.append([])
-        cycles[-1].append((agent, action))
-    return cycles
 
 
 def write_replays(config: WarehouseConfig, plan: Plan, args: argparse.Namespace) -> None:

@@ -1,0 +1,146 @@
+"""A plan and what the env says it achieves: :class:`Plan`, and :func:`replay` through the AEC env."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from warehouse_env.aec import WarehouseEnv
+
+KINDS = ("optimal", "budget-exhausted", "feasible", "bound")
+"""The labels a :class:`Plan` carries (see :attr:`Plan.kind`)."""
+
+_OTHER_CONFIG = "; replay a plan on an env made from the config it was planned for"
+"""The hint of :func:`replay`'s errors: the usual cause is a plan made for another config."""
+
+@dataclass(frozen=True)
+class Plan:
+    """A plan (or a bound) and what the env says it achieves.
+
+    For every kind but ``"bound"``, ``returns``, ``collisions``, ``delivered``
+    and ``cycles`` are the env's metrics from :func:`replay` of ``actions``.
+    """
+
+    kind: str
+    """``"optimal"``: proven optimal by exact search. ``"budget-exhausted"``:
+    the exact search ran out of nodes; the best plan known, not proven optimal.
+    ``"feasible"``: prioritised planning, achievable, no optimality claim.
+    ``"bound"``: the sum of single-robot optima, an upper bound, not a plan."""
+    optimal: bool
+    """True only when the joint return is proven to be the best achievable."""
+    total_return: float
+    """The joint return: the sum of ``returns``."""
+    returns: dict[str, float]
+    """Each robot's return (for a bound: its single-robot optimum)."""
+    actions: tuple[int, ...]
+    """Actions in AEC turn order, skipping finished robots (empty for a bound)."""
+    agents: tuple[str, ...]
+    """The robot that takes each action (the same length as ``actions``)."""
+    cycles: int
+    """Cycles the episode lasts (for a bound: 0)."""
+    delivered: dict[str, bool]
+    """Whether each robot reaches its delivery point (for a bound: whether its
+    single-robot optimum does)."""
+    collisions: dict[str, int]
+    """Blocked moves of each robot (for a bound: 0)."""
+    bound: float
+    """A proven upper bound on the optimal joint return (``total_return`` itself
+    when ``optimal``)."""
+    nodes: int = 0
+    """Search nodes expanded to find it."""
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown plan kind {self.kind!r}: choose one of {', '.join(KINDS)}")
+        if len(self.actions) != len(self.agents):
+            raise ValueError(f"{len(self.actions)} actions but {len(self.agents)} agents: give one robot per action")
+
+    @property
+    def success(self) -> bool:
+        """Whether every robot delivers."""
+        return all(self.delivered.values())
+
+
+def replay(env, plan: Plan, *, record: bool = False) -> dict:
+    """Run ``plan`` through ``env``'s public AEC API and return the env's metrics.
+
+    ``env`` is a ``WarehouseEnv`` on the plan's config. Returns
+    ``env.episode_summary()`` (returns, moves, collisions, delivered, success,
+    cycles, makespan, sum_of_costs) plus ``total_return``; with ``record``,
+    also ``frames``: ``env.render()`` at the start and after every cycle, and
+    ``cycle_moves``: per cycle the plan's ``(agent, action)`` pairs played in
+    it, grouped by the env's own cycle count.
+    Raises ``ValueError`` when the plan does not fit the env (an action for
+    the wrong robot, too few or too many actions).
+    """
+    if not isinstance(env, WarehouseEnv):
+        raise TypeError(
+            f"replay needs the AEC env (warehouse_env.env(config)), got {type(env).__name__}"
+        )
+    if env.config.random_maps is not None:
+        raise ValueError("replay needs a fixed map: this env draws a new map at every reset (random_maps)")
+    if plan.kind == "bound":
+        raise ValueError(
+            "this Plan is an upper bound (upper_bound), with no actions to replay; "
+            "replay a plan from optimal_plan or feasible_plan"
+        )
+    env.reset()
+    actions, agents = plan.actions, plan.agents
+    frames = [env.render()] if record else None
+    cycle_moves: list[list[tuple[str, int]]] = [[]]
+    cycle, k = env.cycle, 0
+    for agent in env.agent_iter():
+        _, _, terminated, truncated, info = env.last()
+        if terminated or truncated:
+            action = None
+        elif info["delivered"]:
+            action = 0
+        elif k == len(actions):
+            raise ValueError(f"the plan has {len(actions)} actions but {agent} still acts after them{_OTHER_CONFIG}")
+        elif agents[k] != agent:
+            raise ValueError(
+                f"action {k} of the plan is for {agents[k]} but the env asks {agent}: "
+                f"the plan does not follow the turn order{_OTHER_CONFIG}"
+            )
+        else:
+            action = actions[k]
+            k += 1
+            cycle_moves[-1].append((agent, action))
+        env.step(action)
+        if record and env.cycle != cycle:
+            frames.append(env.render())
+            cycle_moves.append([])
+            cycle = env.cycle
+    if k != len(actions):
+        raise ValueError(f"the episode ended after {k} of the plan's {len(actions)} actions{_OTHER_CONFIG}")
+    metrics = env.episode_summary()
+    metrics["total_return"] = sum(metrics["returns"].values())
+    if record:
+        metrics["frames"] = frames
+        metrics["cycle_moves"] = cycle_moves[:-1]
+    return metrics
+
+
+def check_budget(max_nodes, default: int) -> int:
+    budget = default if max_nodes is None else max_nodes
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
+        raise ValueError(f"max_nodes must be a positive int or None, got {max_nodes!r}")
+    return budget
+
+
+def replayed(config, actions, agents, kind: str, *, bound: float | None, nodes: int) -> Plan:
+    """A :class:`Plan` whose metrics are the env's, from :func:`replay`."""
+    names = config.agents
+    draft = Plan(
+        kind=kind, optimal=kind == "optimal", total_return=math.nan, returns={},
+        actions=tuple(actions), agents=tuple(names[i] for i in agents), cycles=0, delivered={},
+        collisions={}, bound=math.nan, nodes=nodes,
+    )
+    metrics = replay(WarehouseEnv(dataclasses.replace(config, render_mode=None)), draft)
+    total = metrics["total_return"]
+    return dataclasses.replace(
+        draft, total_return=total, returns=metrics["returns"], cycles=metrics["cycles"],
+        delivered=metrics["delivered"], collisions=metrics["collisions"],
+        bound=total if bound is None else bound,
+    )
