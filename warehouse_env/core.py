@@ -245,6 +245,16 @@ class Warehouse:
             return reward, None
         return reward, self.close_cycle()
 
+    def play_cycle(self, actions: Sequence[int]) -> tuple[list[float], list[int]]:
+        """A whole cycle: ``actions[k]`` for robot ``order[k]`` (ignored where it is done), then :meth:`close_cycle`.
+
+        Returns the rewards, aligned with ``actions`` (0 for a done robot),
+        and the robots whose episode ends. Call it at the start of a cycle.
+        """
+        done, move = self.done, self.move
+        rewards = [0.0 if done[i] else move(i, a)[1] for i, a in zip(self.order, actions)]
+        return rewards, self.close_cycle()
+
     def close_cycle(self) -> list[int]:
         """End the cycle; return the robots whose episode ends now, in turn order, and drop them from ``order``.
 

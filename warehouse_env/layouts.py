@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from warehouse_env.core import Cell, connected_components
+from warehouse_env.geometry import Cell, connected_components
 
 FREE_CHAR, OBSTACLE_CHAR = ".", "#"
 

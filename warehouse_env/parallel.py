@@ -59,17 +59,15 @@ class WarehouseParallelEnv(WarehouseAdapter, ParallelEnv):
             if action.__class__ is not int or not 0 <= action < N_ACTIONS:
                 action = check_action(agent, action, self.world.done[self._index[agent]])
             checked.append(action)
-        world, infos, names = self.world, self._infos, self.possible_agents
-        rewards, ending = {}, None
-        for agent, action in zip(agents, checked):
-            i = world.order[world.turn]
-            moving = not world.done[i]
-            rewards[agent], ending = world.play_turn(action)
-            if moving:
-                self._sync_info(i, infos[agent])
+        world, infos, names, index = self.world, self._infos, self.possible_agents, self._index
+        moving = [not world.done[i] for i in world.order]
+        values, ending = world.play_cycle(checked)
+        for agent, moved in zip(agents, moving):
+            if moved:
+                self._sync_info(index[agent], infos[agent])
+        rewards = dict(zip(agents, values))
         gone = {names[i] for i in ending}
         done = world.done
-        index = self._index
         observations = {a: self.observe(a) for a in agents}
         terminations = {a: a in gone and done[index[a]] for a in agents}
         truncations = {a: a in gone and not done[index[a]] for a in agents}

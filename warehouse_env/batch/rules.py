@@ -1,8 +1,13 @@
 """The rules of K warehouses at once: plain data and functions over a leading batch axis.
 
 No PettingZoo, no torch: numpy arrays and functions that update them in place.
-The rules are those of :class:`warehouse_env.core.Warehouse` and of the
-envs' cycle (``warehouse_env.env``), applied to every warehouse of a batch:
+The rules are those of :class:`warehouse_env.core.Warehouse` (its move and
+its cycle: turns, end-of-cycle flags, truncation, ``fixed_agents``), applied
+to every warehouse of a batch. They are a second execution of the same rules,
+not a second definition: ``tests/test_vector_env.py`` requires identical
+trajectories from both, and ``benchmarks/batch_k1.py`` measures why the K = 1
+core stays plain Python (one turn through the batch kernel costs about 10x
+the core's ``play_turn`` at K = 1, more than a whole AEC step):
 
 * :class:`Rules` (frozen) holds what the config fixes: grid size, rewards,
   options. :class:`State` holds the arrays, each with a leading axis K: the

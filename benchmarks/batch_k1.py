@@ -1,0 +1,115 @@
+"""One warehouse (K = 1), one robot's turn: what each way of running the rules costs, side by side.
+
+The question behind the design: can the AEC env run on the batch core's rules
+(one source for K = 1 and K = 8192) without getting slower? Measured on the
+report's 10x10 map with 4 robots (``paper_case(5)``), random actions, nanoseconds
+per turn (CPU time of this process, the best of ``--repeats``), each with its
+ratio to the first row:
+
+* ``core play_turn``: :meth:`warehouse_env.core.Warehouse.play_turn`, the K = 1
+  core the AEC env drives (plain Python on lists and one int8 array);
+* ``batch play_turn, numba``: :func:`warehouse_env.batch.play_turn` at K = 1,
+  the compiled kernel through its Python wrapper;
+* ``batch kernel interpreted``: the same kernel's Python source
+  (``kernels._play.py_func``, what a "write the rules once in numba's subset,
+  interpret them at K = 1" design would run) at K = 1;
+* ``batch play_turn, numpy``: the numpy backend at K = 1;
+* ``env() step``: a whole AEC ``step`` + ``last`` (with the observation), for scale.
+
+A finished episode resets (its cost is included in every row).
+
+Run: ``python benchmarks/batch_k1.py [--turns N] [--repeats R]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import sys
+import time
+from importlib.util import find_spec
+
+import numpy as np
+
+import warehouse_env
+from warehouse_env import batch, paper_case
+
+
+def per_turn(play, turns: int, repeats: int) -> float:
+    """Best CPU nanoseconds per call of ``play(k)`` over ``repeats`` runs of ``turns`` calls."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.process_time()
+        for k in range(turns):
+            play(k)
+        best = min(best, (time.process_time() - start) / turns * 1e9)
+    return best
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--turns", type=int, default=100_000, help="turns per timed run")
+    parser.add_argument("--repeats", type=int, default=5, help="timed runs per row (the best is kept)")
+    args = parser.parse_args(argv)
+    config = paper_case(5)
+    actions = [random.Random(0).randrange(4) for _ in range(4096)]
+    rows = []
+
+    env = warehouse_env.env(config)
+    env.reset(seed=0)
+    world = env.world
+
+    def core_turn(k):
+        if world.play_turn(actions[k & 4095])[1] and not world.order:
+            world.reset()
+
+    rows.append(("core play_turn", per_turn(core_turn, args.turns, args.repeats)))
+    backends = ("numba", "numpy") if find_spec("numba") is not None else ("numpy",)
+    for backend in backends:
+        rules = batch.rules_of(config, backend)
+        state = batch.new_state(rules, 1)
+        batch.reset(rules, state, np.arange(1), None)
+        out = (np.zeros((1, 4)), np.zeros((1, 4), dtype=bool), np.zeros((1, 4), dtype=bool))
+        column = [np.array([a]) for a in actions]
+
+        def batch_turn(k, rules=rules, state=state, out=out, column=column):
+            over = batch.play_turn(rules, state, column[k & 4095], *out)
+            if over.size:
+                batch.reset(rules, state, over, None)
+
+        batch_turn(0)
+        rows.append((f"batch play_turn, {backend}", per_turn(batch_turn, args.turns, args.repeats)))
+        if backend == "numba":
+            from warehouse_env.batch import kernels
+
+            def interpreted(k, rules=rules, state=state, out=out, column=column):
+                original = kernels._play
+                kernels._play = original.py_func
+                try:
+                    over = batch.play_turn(rules, state, column[k & 4095], *out)
+                finally:
+                    kernels._play = original
+                if over.size:
+                    batch.reset(rules, state, over, None)
+
+            rows.append(("batch kernel interpreted", per_turn(interpreted, max(args.turns // 10, 1), args.repeats)))
+
+    env.reset(seed=0)
+
+    def aec_step(k):
+        _, _, terminated, truncated, _ = env.last()
+        env.step(None if terminated or truncated else actions[k & 4095])
+        if not env.agents:
+            env.reset()
+
+    rows.append(("env() step", per_turn(aec_step, args.turns, args.repeats)))
+    print(f"command: python benchmarks/batch_k1.py {' '.join(sys.argv[1:] if argv is None else argv)}".rstrip())
+    print("paper_case(5), K = 1: CPU ns per turn (best of runs), ratio to the core's play_turn")
+    base = rows[0][1]
+    for name, ns in rows:
+        print(f"  {name:<28}{ns:>10,.0f} ns  {ns / base:6.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
