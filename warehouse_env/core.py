@@ -1,6 +1,7 @@
 """The rules of the warehouse world, once: a frozen layout, the state of one episode, and its moves and cycles.
 
-This module knows nothing of PettingZoo. :class:`Layout` is what a map fixes
+This module knows nothing of PettingZoo. :class:`~warehouse_env.moves.Layout` (in
+:mod:`warehouse_env.moves`, with the move rule itself) is what a map fixes
 (size, obstacles, spawns, goals, rewards, the open moves of every cell,
 shortest-path distances); :class:`Warehouse` is one episode on a layout: the
 occupancy array, the robots' cells, done flags and counters, and the rules of
@@ -16,7 +17,6 @@ Coordinates are ``(row, col)``, row 0 at the top, col 0 at the left.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -29,99 +29,26 @@ from warehouse_env.geometry import (
     open_moves,
     shortest_distances,
 )
+from warehouse_env.moves import (
+    BLOCKED,
+    DELIVERED,
+    DOWN,
+    EMPTY,
+    LEFT,
+    MOVED,
+    OBSTACLE,
+    RIGHT,
+    ROBOT,
+    SELF,
+    UP,
+    Layout,
+)
 
 __all__ = [
     "ACTION_NAMES", "BLOCKED", "DELIVERED", "DELTAS", "DOWN", "EMPTY", "LEFT", "MOVED", "N_ACTIONS", "OBSTACLE",
-    "RIGHT", "ROBOT", "SELF", "UP", "Cell", "Layout", "Warehouse", "connected_components", "open_moves",
-    "shortest_distances",
+    "RIGHT", "ROBOT", "SELF", "UP", "Cell", "Layout", "Warehouse", "connected_components", "next_mover",
+    "open_moves", "shortest_distances",
 ]
-
-RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
-
-# Cell codes of the report's observation matrix (and of Warehouse.cells).
-EMPTY, SELF, ROBOT, OBSTACLE = 0, 1, 2, 3
-
-# Outcomes of one move (the report's Table I).
-MOVED, BLOCKED, DELIVERED = 0, 1, 2
-
-
-@dataclass(frozen=True, eq=False)
-class Layout:
-    """What one map fixes for every episode on it (build it with :meth:`of`; never mutate it).
-
-    ``targets[r][c][a]`` is the cell action ``a`` leads to from ``(r, c)``
-    and that cell in padded coordinates (``pad`` added), or None where the
-    grid's edge or an obstacle blocks it; ``masks[r][c]`` the
-    same as a read-only int8 ``(4,)`` action mask; ``distances[i][r][c]``
-    robot ``i``'s shortest-path moves to its goal (-1: unreachable), kept
-    only when ``reward_closer`` asks for shaping (else None).
-    """
-
-    obstacles: np.ndarray
-    spawns: tuple[Cell, ...]
-    goals: tuple[Cell, ...]
-    rewards: tuple[float, float, float]
-    reward_closer: float
-    remove_finished: bool
-    pad: int
-    base_cells: np.ndarray
-    """int8 ``(rows + 2 pad, cols + 2 pad)``: OBSTACLE on obstacles and the border, EMPTY elsewhere (read-only)."""
-    targets: tuple
-    masks: tuple
-    distances: tuple | None
-
-    @classmethod
-    def of(cls, obstacles: np.ndarray, spawns: Sequence[Cell], goals: Sequence[Cell], *,
-           rewards: tuple[float, float, float] = (-0.1, -2.0, 10.0), reward_closer: float = 0.0,
-           remove_finished: bool = False, pad: int = 0) -> Layout:
-        """The layout of a map: bool ``(rows, cols)`` obstacles, one spawn and goal per robot."""
-        obstacles = np.array(obstacles, dtype=bool)
-        obstacles.flags.writeable = False
-        goals = tuple((int(r), int(c)) for r, c in goals)
-        moves = open_moves(obstacles)
-        moves.flags.writeable = False
-        targets = tuple(
-            tuple(tuple(((r + dr, c + dc), (r + dr + pad, c + dc + pad)) if moves[r, c, a] else None
-                        for a, (dr, dc) in enumerate(DELTAS))
-                  for c in range(obstacles.shape[1]))
-            for r in range(obstacles.shape[0])
-        )
-        distances = tuple(shortest_distances(obstacles, g).tolist() for g in goals) if reward_closer else None
-        rows, cols = obstacles.shape
-        base = np.full((rows + 2 * pad, cols + 2 * pad), OBSTACLE, dtype=np.int8)
-        base[pad : pad + rows, pad : pad + cols] = np.where(obstacles, OBSTACLE, EMPTY)
-        base.flags.writeable = False
-        return cls(
-            obstacles=obstacles, spawns=tuple((int(r), int(c)) for r, c in spawns), goals=goals,
-            rewards=tuple(float(r) for r in rewards), reward_closer=float(reward_closer),
-            remove_finished=bool(remove_finished), pad=int(pad), base_cells=base, targets=targets,
-            masks=tuple(tuple(row) for row in moves), distances=distances,
-        )
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return self.obstacles.shape
-
-    def outcome(self, i: int, here: Cell, action: int, cells: np.ndarray) -> tuple[Cell, int, float]:
-        """Robot ``i`` at ``here`` takes ``action``: ``(cell after, outcome, reward)``; nothing is changed.
-
-        The successor function of the rules, on ``cells`` (an occupancy array
-        padded by :attr:`pad`, nonzero where a robot stands; obstacles may be
-        marked too): a move off the grid, into an obstacle or into a robot's
-        cell is blocked (the robot stays, ``reward_blocked``); a move onto
-        the goal delivers; the shaping term ``reward_closer * (d_before -
-        d_after)`` is added to unblocked moves.
-        """
-        target = self.targets[here[0]][here[1]][action]
-        if target is None or cells[target[1]]:
-            return here, BLOCKED, self.rewards[BLOCKED]
-        there = target[0]
-        outcome = DELIVERED if there == self.goals[i] else MOVED
-        reward = self.rewards[outcome]
-        if self.distances is not None:
-            dist = self.distances[i]
-            reward += self.reward_closer * (dist[here[0]][here[1]] - dist[there[0]][there[1]])
-        return there, outcome, reward
 
 
 class Warehouse:
