@@ -90,7 +90,7 @@ class WarehouseEnv(WarehouseAdapter, AECEnv):
             raise RuntimeError("call reset() before last()") from None
         try:
             return (
-                self.observe(agent) if observe else None,
+                self._encoder(self._index[agent]) if observe else None,
                 self._cumulative_rewards[agent],
                 self.terminations[agent],
                 self.truncations[agent],
