@@ -280,6 +280,14 @@ def test_bytes_per_warehouse_grow_with_the_batch_not_per_warehouse():
     assert 4 * 100 < small < 20_000  # four robots' 10 x 10 int8 observations, three times, and the state
 
 
+def test_k1_benchmark_times_every_way_of_running_the_rules(load_benchmark, capsys):
+    assert load_benchmark("batch_k1").main(["--turns", "50", "--repeats", "1"]) == 0
+    rows = capsys.readouterr().out.splitlines()[2:]
+    names = [row.split("  ")[1].strip() for row in rows]
+    assert names[0] == "core play_turn" and names[-1] == "env() step" and "batch play_turn, numpy" in names
+    assert rows[0].endswith("1.00x")
+
+
 def test_docs_example_runs():
     blocks = re.findall(r"```python\n(.*?)```", DOCS.read_text(), flags=re.S)
     assert blocks, "docs/vector_env.md must hold a python example"
