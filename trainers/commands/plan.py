@@ -14,9 +14,9 @@ import time
 from pathlib import Path
 
 from warehouse_env import WarehouseConfig, paper_case
+from warehouse_env.aec import WarehouseEnv
 from warehouse_env.config import FINISHED_MODES
 from warehouse_env.core import ACTION_NAMES
-from warehouse_env.env import WarehouseEnv
 from warehouse_env.planning import Plan, feasible_plan, optimal_plan, replay, upper_bound
 from warehouse_rl.commands.helpers import check_new_file, plural
 
