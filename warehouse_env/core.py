@@ -179,7 +179,9 @@ class Warehouse:
         and the robots whose episode ends. Call it at the start of a cycle.
         """
         done, move = self.done, self.move
-        rewards = [0.0 if done[i] else move(i, a)[1] for i, a in zip(self.order, actions)]
+        rewards = []
+        for i, action in zip(self.order, actions):
+            rewards.append(0.0 if done[i] else move(i, action)[1])
         return rewards, self.close_cycle()
 
     def close_cycle(self) -> list[int]:

@@ -60,19 +60,21 @@ class WarehouseParallelEnv(WarehouseAdapter, ParallelEnv):
                 action = check_action(agent, action, self.world.done[self._index[agent]])
             checked.append(action)
         world, infos, names, index = self.world, self._infos, self.possible_agents, self._index
-        moving = [not world.done[i] for i in world.order]
         values, ending = world.play_cycle(checked)
-        for agent, moved in zip(agents, moving):
-            if moved:
-                self._sync_info(index[agent], infos[agent])
+        for agent in agents:  # a robot that did not move gets the values its info holds already
+            self._sync_info(index[agent], infos[agent])
         rewards = dict(zip(agents, values))
-        gone = {names[i] for i in ending}
+        gone = {names[i] for i in ending} if ending else ()
         done = world.done
-        observations = {a: self.observe(a) for a in agents}
-        terminations = {a: a in gone and done[index[a]] for a in agents}
-        truncations = {a: a in gone and not done[index[a]] for a in agents}
+        encode = self._encoder
+        observations = {a: encode(index[a]) for a in agents}
         step_infos = {a: infos[a] for a in agents}
-        self.agents = [a for a in agents if a not in gone]
+        if gone:
+            terminations = {a: a in gone and done[index[a]] for a in agents}
+            truncations = {a: a in gone and not done[index[a]] for a in agents}
+            self.agents = [a for a in agents if a not in gone]
+        else:
+            terminations, truncations = dict.fromkeys(agents, False), dict.fromkeys(agents, False)
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, step_infos
