@@ -3,11 +3,9 @@
 No PettingZoo, no torch: numpy arrays and functions that update them in place.
 The rules are those of :class:`warehouse_env.core.Warehouse` (its move and
 its cycle: turns, end-of-cycle flags, truncation, ``fixed_agents``), applied
-to every warehouse of a batch. They are a second execution of the same rules,
-not a second definition: ``tests/test_vector_env.py`` requires identical
-trajectories from both, and ``benchmarks/batch_k1.py`` measures why the K = 1
-core stays plain Python (one turn through the batch kernel costs about 10x
-the core's ``play_turn`` at K = 1, more than a whole AEC step):
+to every warehouse of a batch: a second execution of the same rules, bound to
+the first by ``tests/test_vector_env.py`` (``benchmarks/batch_k1.py``: at K = 1
+a turn through the batch kernel costs about 10x the core's ``play_turn``):
 
 * :class:`Rules` (frozen) holds what the config fixes: grid size, rewards,
   options. :class:`State` holds the arrays, each with a leading axis K: the
