@@ -68,6 +68,18 @@ def test_a_reading_becomes_its_run(load_benchmark, tmp_path):
     assert spec.env_config.max_cycles == fidelity.NO_LIMIT and spec.eval_episodes == 0 and spec.seed == 4
 
 
+def test_a_dqn_reading_becomes_its_run(load_benchmark, tmp_path):
+    fidelity = load_benchmark("fidelity")
+    point = {"epsilon_per": "episode", "target_sync": 500, "per_sample": False, "max_cycles": 500, "last": "floor"}
+    spec = fidelity.spec_of(3, point, seed=2, episodes=1000, window=100, out=tmp_path)
+    config = spec.learner_config
+    assert spec.algorithm == "dqn" and spec.env_config.n_robots == 2 and spec.env_config.max_cycles == 500
+    readings = (config.epsilon_per, config.target_sync, config.per_sample, config.greedy_after)
+    assert readings == ("episode", 500, False, 0)
+    name = "epsilon_per=episode-target_sync=500-per_sample=False-max_cycles=500-last=floor"
+    assert spec.out == tmp_path / "case3" / name / "seed2"
+
+
 def test_distance_to_table_iv_weighs_a_move_a_tenth(load_benchmark):
     fidelity = load_benchmark("fidelity")
     report = REPORT_TABLE_IV[1]
