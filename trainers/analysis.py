@@ -18,8 +18,8 @@ import numpy as np
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import shortest_distances
 from warehouse_env.planning import optimal_plan
+from warehouse_env.report import CASES, same_warehouse
 from warehouse_rl.files import save_figure
-from warehouse_rl.report import CASES, same_warehouse
 
 METRICS = ("return", "moves", "collisions")
 """The per-agent metrics of Table IV, named as the columns of ``episodes.csv``."""
@@ -28,13 +28,13 @@ METRIC_TITLES = {"return": "reward", "moves": "moves", "collisions": "collisions
 """How the report's Table IV names each metric (it says "steps" for moves)."""
 
 CASE_ALGORITHMS = {k: case.trainer for k, case in CASES.items()}
-"""The trainer of each of the report's cases (Table III, from :data:`warehouse_rl.report.CASES`)."""
+"""The trainer of each of the report's cases (Table III, from :data:`warehouse_env.report.CASES`)."""
 
 SAME_WAREHOUSE = {k: other for k in CASES if (other := same_warehouse(k)) is not None}
 """Cases 2 and 3 are the same warehouse (2 robots, 4 obstacles) with different trainers."""
 
 REPORT_TABLE_IV: dict[int, dict[str, tuple[float, ...]]] = {k: dict(case.table_iv) for k, case in CASES.items()}
-"""The report's Table IV (from :data:`warehouse_rl.report.CASES`): per case, per agent (agent 1 first),
+"""The report's Table IV (from :data:`warehouse_env.report.CASES`): per case, per agent (agent 1 first),
 the means over the last 100 of 1000 episodes of reward, steps and collisions."""
 
 

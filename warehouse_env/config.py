@@ -14,8 +14,9 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from warehouse_env.core import connected_components
+from warehouse_env.geometry import connected_components
 from warehouse_env.layouts import PAPER_GOALS, PAPER_MAP, parse_ascii, random_map
+from warehouse_env.report import CASE_NUMBERS, CASES
 from warehouse_env.validation import check_bool, check_choice, check_int, check_number
 
 Cell = tuple[int, int]
@@ -269,12 +270,13 @@ def paper_case(k: int, **fields) -> WarehouseConfig:
     corners without obstacles. Case 1 has robot A only; cases 2 and 3 robots A
     and B; cases 4 and 5 all four. Keyword fields override the preset.
     """
-    robots = {1: 1, 2: 2, 3: 2, 4: 4, 5: 4}
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or int(k) not in robots:
-        raise ValueError(f"unknown paper case {k!r}: the report has cases 1, 2, 3, 4 and 5")
-    n = robots[int(k)]
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or int(k) not in CASES:
+        raise ValueError(f"unknown paper case {k!r}: the report has cases "
+                         f"{', '.join(map(str, CASE_NUMBERS[:-1]))} and {CASE_NUMBERS[-1]}")
+    case = CASES[int(k)]
+    n = case.robots
     preset = {
-        "obstacles": () if int(k) == 4 else _PAPER.obstacles,
+        "obstacles": _PAPER.obstacles if case.obstacles else (),
         "spawns": _PAPER.spawns[:n],
         "goals": PAPER_GOALS[:n],
     }

@@ -18,6 +18,7 @@ from warehouse_env.aec import WarehouseEnv
 from warehouse_env.config import FINISHED_MODES
 from warehouse_env.core import ACTION_NAMES
 from warehouse_env.planning import Plan, feasible_plan, optimal_plan, replay, upper_bound
+from warehouse_env.report import CASE_NUMBERS
 from warehouse_rl.commands.helpers import check_new_file, plural
 
 
@@ -29,7 +30,8 @@ def register(subparsers) -> None:
         description=__doc__.split("\n\n")[1].replace("\n", " "),
     )
     source = parser.add_mutually_exclusive_group(required=True)
-    source.add_argument("--case", type=int, choices=range(1, 6), metavar="K", help="the report's case K (1..5)")
+    source.add_argument("--case", type=int, choices=CASE_NUMBERS, metavar="K",
+                        help=f"the report's case K ({CASE_NUMBERS[0]}..{CASE_NUMBERS[-1]})")
     source.add_argument(
         "--map", type=Path, metavar="FILE",
         help="an ASCII map file ('.' free, '#' obstacle, 'A'.. spawns, 'a'.. delivery points)",

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from warehouse_env.config import paper_case
+from warehouse_env.report import CASE_NUMBERS, check_cases
 from warehouse_rl.analysis import CASE_ALGORITHMS
 from warehouse_rl.commands.options import DEFAULT_SEEDS, add_run_options, check_run_options, parse_int_list
 from warehouse_rl.experiments import RunSpec, claim_folders, run_all
@@ -31,7 +32,6 @@ from warehouse_rl.presets import (
     learner_config,
     preset_observation,
 )
-from warehouse_rl.report import CASE_NUMBERS, check_cases
 from warehouse_rl.summaries import case_summary, tables_only, write_comparison, write_outputs
 
 MAIN_JOB_SEEDS = {preset: {1: 5, 2: 5, 3: 2, 4: 1, 5: 1} for preset in PRESETS}

@@ -153,9 +153,9 @@ def train(args: argparse.Namespace) -> int:
 def register(subparsers) -> None:
     """Add the ``train`` sub-command."""
     from warehouse_env.config import OBSERVATION_MODES
+    from warehouse_env.report import CASE_NUMBERS, case_help
     from warehouse_rl.presets import PRESETS, observation_defaults, preset_help
     from warehouse_rl.registry import ALGORITHMS
-    from warehouse_rl.report import CASE_NUMBERS, case_help
 
     parser = subparsers.add_parser(
         "train", help="train one learner on one of the report's cases",

@@ -3,8 +3,8 @@
 Source: Dalbom and Eriksson, "Simulating Multi-Agent Systems Using Deep
 Reinforcement Learning" (KTH, 2019). :data:`CASES` is the one place the
 commands, the analysis and the benchmarks read the case numbers, the robots
-and obstacles of each case, its trainer and its Table IV row from; the env of a
-case is :func:`warehouse_env.paper_case` (tested to agree with the table).
+and obstacles of each case, its trainer and its Table IV row from;
+:func:`warehouse_env.paper_case` builds each case's warehouse from it.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ class ReportCase:
     obstacles: bool
     """Whether the preset map's 4 obstacles are in (case 4: the same corners without them)."""
     trainer: str
-    """The trainer Table III gives the case, as ``warehouse_rl.registry`` names it."""
+    """The trainer Table III gives the case: ``"q"`` (tabular Q-learning) or ``"dqn"``."""
     table_iv: Mapping[str, tuple[float, ...]]
     """Table IV: per metric (``return``, ``moves``, ``collisions``), one value per agent (agent 1 first),
     the means over the last 100 of 1000 episodes. The report's "steps" are our ``moves`` (blocked
