@@ -1,6 +1,6 @@
 """Does one shared policy generalise to warehouses it never saw?
 
-Trains the shared PPO policy (``warehouse_rl.sb3_shared``) on random maps, a new
+Trains the shared PPO policy (``warehouse_rl.shared``) on random maps, a new
 map drawn at every episode (default 10x10, 4 robots, obstacle density 0.1,
 the report's size and robot count),
 then plays greedy episodes on held-out random maps of the same kind, made with
@@ -42,7 +42,7 @@ from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import shortest_distances
 from warehouse_env.planning import upper_bound
 from warehouse_rl.common import play_episode
-from warehouse_rl.sb3_shared import (
+from warehouse_rl.shared import (
     DISTANCES,
     SharedPolicyLearner,
     SharedPPOConfig,

@@ -7,7 +7,7 @@ pytest.importorskip("sb3_contrib")
 
 import warehouse_env  # noqa: E402
 from warehouse_env.config import WarehouseConfig  # noqa: E402
-from warehouse_rl.sb3_shared import SharedPPOConfig, SharedPPOLearner  # noqa: E402
+from warehouse_rl.shared import SharedPPOConfig, SharedPPOLearner  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,24 +18,19 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3.common.vec_env import VecCheckNan, VecEnv, VecMonitor  # noqa: E402
 
 import warehouse_env  # noqa: E402
+from warehouse_env.batch.features import feature_size, idle_features  # noqa: E402
 from warehouse_env.config import WarehouseConfig  # noqa: E402
-from warehouse_env.core import shortest_distances  # noqa: E402
 from warehouse_rl.cli import main as cli_main  # noqa: E402
 from warehouse_rl.common import COLUMNS, play_episode, read_log  # noqa: E402
-from warehouse_rl.sb3_shared import (  # noqa: E402
+from warehouse_rl.shared import (  # noqa: E402
     SharedDQNConfig,
     SharedDQNLearner,
     SharedPPOConfig,
     SharedPPOLearner,
     evaluate_policy,
 )
-from warehouse_rl.vec_env import (  # noqa: E402
-    DeliveryPotential,
-    EgocentricExtractor,
-    SharedPolicyVecEnv,
-    free_moves,
-    grid_distances,
-)
+from warehouse_rl.shared.features import DeliveryPotential, free_moves, policy_features  # noqa: E402
+from warehouse_rl.shared.vec_env import SharedPolicyVecEnv  # noqa: E402
 
 RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
 
@@ -53,7 +49,13 @@ def lanes(**fields) -> WarehouseConfig:
 
 
 def adapter(config: WarehouseConfig, n_envs: int = 1, seed: int | None = 0) -> SharedPolicyVecEnv:
-    return SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(config), n_envs, seed=seed)
+    return SharedPolicyVecEnv(config, n_envs, seed=seed)
+
+
+def channels(config: WarehouseConfig) -> list[np.ndarray]:
+    """Each robot's first ``"channels"`` observation (seed 0)."""
+    observations, _ = warehouse_env.parallel_env(config).reset(seed=0)
+    return list(observations.values())
 
 
 def scripted_aec(config: WarehouseConfig, scripts: dict[str, list[int]]):
@@ -95,12 +97,16 @@ def test_adapter_matches_a_hand_run_aec_episode_where_robots_finish_apart():
     assert infos[1][0]["TimeLimit.truncated"] is False
     assert infos[1][0]["episode"] == {"r": pytest.approx(9.9), "l": 2}
     assert infos[2][1]["episode"] == {"r": pytest.approx(-2.0 - 0.1 + 10.0), "l": 3}
+    idle = idle_features(2, 3, "none")
     assert "episode" not in infos[2][0]  # the idle slot's dummy episode is not a robot episode
-    assert not infos[2][0]["terminal_observation"].any()
-    # robot_1's terminal observation shows it on its delivery point; the returned obs are the reset ones.
-    assert infos[2][1]["terminal_observation"][1, 1, 2] == 1.0
+    np.testing.assert_array_equal(infos[2][0]["terminal_observation"], idle)
+    # robot_1's terminal observation shows it on its delivery point (the window's centre, no offset left);
+    # the returned obs are the reset ones.
+    terminal = infos[2][1]["terminal_observation"]
+    centre = (1 * 5 + 2) * 3  # window cell (rows - 1, cols - 1) of a (3, 5) window, 3 planes
+    assert terminal[centre + 2] == 1.0 and not terminal[-4:].any()
     np.testing.assert_array_equal(steps[2][0], first)
-    assert not steps[1][0][0].any()  # robot_0 idles on zeros after delivering
+    np.testing.assert_array_equal(steps[1][0][0], idle)  # robot_0 idles after delivering
 
     (records,) = venv.finished
     for record, row in zip(records, aec_stats.rows(0)):
@@ -110,13 +116,13 @@ def test_adapter_matches_a_hand_run_aec_episode_where_robots_finish_apart():
 def test_truncation_at_max_cycles_is_reported_as_truncation():
     config = lanes(max_cycles=1)
     venv = adapter(config)
-    venv.reset()
+    first = venv.reset()
     _, _, dones, infos = venv.step(np.array([LEFT, LEFT]))
     assert dones.all()
     assert [info["TimeLimit.truncated"] for info in infos] == [True, True]
     (records,) = venv.finished
     assert [(r.truncated, r.delivered, r.collisions) for r in records] == [(True, False, 1), (True, False, 1)]
-    assert infos[0]["terminal_observation"][1, 0, 0] == 1.0  # still on its spawn
+    np.testing.assert_array_equal(infos[0]["terminal_observation"], first[0])  # still on its spawn
 
 
 def test_adapter_is_a_vecenv_that_sb3_wrappers_accept_and_seeding_fixes_every_copy():
@@ -129,7 +135,7 @@ def test_adapter_is_a_vecenv_that_sb3_wrappers_accept_and_seeding_fixes_every_co
         obs = [venv.reset()]
         for _ in range(20):
             o, r, d, infos = venv.step(rng.integers(0, 4, venv.num_envs))
-            assert o.shape == (9, 4, 6, 7) and o.dtype == np.float32 and r.dtype == np.float32
+            assert o.shape == (9, feature_size(6, 7, "none")) and o.dtype == np.float32 and r.dtype == np.float32
             assert d.dtype == bool and len(infos) == 9
             obs.append(o)
         return venv, np.array(obs)
@@ -141,8 +147,11 @@ def test_adapter_is_a_vecenv_that_sb3_wrappers_accept_and_seeding_fixes_every_co
     assert all(venv.observation_space.contains(o) for o in a[-1])
     np.testing.assert_array_equal(a, b)
     assert not np.array_equal(a, c)
-    # copies get their own seeds: their maps (obstacle planes) differ
-    assert not np.array_equal(a[0, 0, 0], a[0, 3, 0])
+    # copies get their own seeds: their maps differ
+    fresh = adapter(config, n_envs=3, seed=5)
+    fresh.reset()
+    assert not np.array_equal(fresh.vector.boards.grid[0], fresh.vector.boards.grid[1])
+    assert not np.array_equal(a[0, 0], a[0, 3])
     assert venv.unwrapped.seed(5) == [5, 5, 5, 6, 6, 6, 7, 7, 7]
 
 
@@ -175,8 +184,7 @@ def test_delivery_potential_refuses_what_it_cannot_measure():
 def test_shaping_adds_gamma_phi_next_minus_phi_and_keeps_the_env_rewards_in_the_records():
     config = WarehouseConfig.from_ascii(DETOUR, observation="channels")
     gamma, scale = 0.9, 0.5
-    venv = SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(config), 1, seed=0,
-                              potential=DeliveryPotential(scale), gamma=gamma)
+    venv = SharedPolicyVecEnv(config, 1, seed=0, potential=DeliveryPotential(scale), gamma=gamma)
     plain = adapter(config)
     venv.reset(), plain.reset()
     moves = [RIGHT, DOWN, RIGHT, RIGHT, UP]   # blocked by the shelf (distance stays 4), then 3, 2, 1, delivered
@@ -193,38 +201,17 @@ def test_shaping_adds_gamma_phi_next_minus_phi_and_keeps_the_env_rewards_in_the_
     assert records[0].ret == pytest.approx(-2.0 - 0.3 + 10.0)
 
 
-def test_grid_distances_match_the_envs_shortest_distances_in_a_batch():
-    import torch
-
-    configs = [WarehouseConfig.random(7, 9, 1, 0.35, seed=j) for j in range(20)]
-    free = torch.tensor(np.array([~c.obstacle_mask() for c in configs]))
-    goal = torch.zeros(free.shape)
-    for k, c in enumerate(configs):
-        goal[(k, *c.goals[0])] = 1.0
-    expected = np.array([shortest_distances(c.obstacle_mask(), c.goals[0]) for c in configs], dtype=np.float32)
-    assert (expected < 0).any()  # shelves and walled-off cells are in the batch
-    expected[expected < 0] = 7 * 9
-    np.testing.assert_array_equal(grid_distances(free, goal).numpy(), expected)
-
-
 def test_distance_features_flag_the_moves_that_get_closer_around_a_shelf():
-    import torch
-
-    env = warehouse_env.parallel_env(WarehouseConfig.from_ascii(DETOUR, observation="channels"))
-    observations, _ = env.reset(seed=0)
-    space = env.observation_space("robot_0")
-    obs = torch.as_tensor(observations["robot_0"][None])
-    extractor = EgocentricExtractor(space, features_dim=8, distances="shelves")
-    plain = EgocentricExtractor(space, features_dim=8)
+    (obs, *_) = channels(WarehouseConfig.from_ascii(DETOUR, observation="channels"))
     window = 3 * 5  # (2 rows - 1) x (2 cols - 1) around the robot
-    with_distances, without = extractor.encode(obs)[0], plain.encode(obs)[0]
+    with_distances, without = policy_features(obs, "shelves"), policy_features(obs, "none")
     assert with_distances.shape == (4 * window + 8,) and without.shape == (3 * window + 4,)
     assert with_distances[-4:].tolist() == [0.0, 0.0, 0.0, 1.0]  # right is the shelf: only down starts the detour
     distance_plane = with_distances[: 4 * window].reshape(3, 5, 4)[..., 3]
     assert distance_plane[1, 2] == 0.0  # the robot's own cell
     assert distance_plane[1, 3] == 1.0  # the shelf
     assert distance_plane[2, 2] == pytest.approx(-1 / 5)  # one move closer, over rows + cols
-    assert torch.equal(with_distances[: 4 * window].reshape(window, 4)[:, :3].flatten(), without[: 3 * window])
+    np.testing.assert_array_equal(with_distances[: 4 * window].reshape(window, 4)[:, :3].flatten(), without[: 3 * window])
 
 
 CORNER = """
@@ -245,29 +232,24 @@ def test_free_moves_leave_out_edges_shelves_and_other_robots():
 
 
 def test_distances_around_robots_lead_around_a_robot_in_the_way():
-    import torch
-
-    env = warehouse_env.parallel_env(WarehouseConfig.from_ascii("A B a\n. . b", observation="channels"))
-    observations, _ = env.reset(seed=0)
-    space = env.observation_space("robot_0")
-    obs = torch.as_tensor(observations["robot_0"][None])
+    (obs, _) = channels(WarehouseConfig.from_ascii("A B a\n. . b", observation="channels"))
 
     def flags(distances):
-        return EgocentricExtractor(space, features_dim=8, distances=distances).encode(obs)[0, -4:].tolist()
+        return policy_features(obs, distances)[-4:].tolist()
 
     assert flags("shelves") == [1.0, 0.0, 0.0, 0.0]  # straight through robot_1
     assert flags("shelves+robots") == [0.0, 0.0, 0.0, 1.0]  # around it, below
     with pytest.raises(ValueError, match="distances must be one of"):
-        EgocentricExtractor(space, distances="robots")
+        policy_features(obs, "robots")
 
 
 def test_adapter_gives_masks_per_slot_to_maskable_ppo():
     config = WarehouseConfig.from_ascii(CORNER, observation="channels")
-    venv = SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(config), 2, seed=0, action_mask=free_moves)
-    obs = venv.reset()
+    venv = SharedPolicyVecEnv(config, 2, seed=0, masks=True)
+    venv.reset()
     masks = venv.action_masks()
     assert masks.shape == (4, 4) and masks.dtype == bool
-    assert masks[1].tolist() == free_moves(obs[1]).tolist() == [False, False, False, True]
+    assert masks[1].tolist() == free_moves(channels(config)[1]).tolist() == [False, False, False, True]
     assert venv.has_attr("action_masks")
     np.testing.assert_array_equal(np.stack(VecMonitor(venv).env_method("action_masks")), masks)
     assert [m.tolist() for m in venv.env_method("action_masks", indices=[1, 3])] == [masks[1].tolist()] * 2
@@ -276,7 +258,7 @@ def test_adapter_gives_masks_per_slot_to_maskable_ppo():
     assert venv.action_masks()[[1, 3]].all() and not venv.action_masks()[0].all()
     plain = adapter(config)
     assert not plain.has_attr("action_masks")
-    with pytest.raises(AttributeError, match="without action_mask"):
+    with pytest.raises(AttributeError, match="without masks"):
         plain.action_masks()
 
 
@@ -379,7 +361,7 @@ def test_checkpoints_from_before_the_distance_and_mask_options_load_with_them_of
         archive.writestr("sb3_model.zip", model)
     old = SharedPPOLearner.load(tmp_path / "old.zip")
     assert (old.config.distances, old.config.mask_blocked) == ("none", False)
-    obs = old.venv.reset()
+    obs = channels(lanes())
     assert [old.predict("robot_0", o) for o in obs] == [learner.predict("robot_0", o) for o in obs]
 
 
@@ -407,7 +389,7 @@ def test_dqn_option_trains_and_needs_a_timesteps_budget():
                                                          features_dim=16, hidden=16), seed=0)
     learner.learn(timesteps=300, progress=False)
     assert learner.timesteps_done >= 300 and learner.episodes_done > 0
-    assert learner.predict("robot_1", learner.venv.reset()[1]) in range(4)
+    assert learner.predict("robot_1", channels(lanes())[1]) in range(4)
     with pytest.raises(ValueError, match="timesteps=N"):
         learner.learn(10)
 
@@ -441,3 +423,71 @@ def test_cli_train_and_evaluate_write_the_common_csv(tmp_path):
     trained, greedy = read_log(run / "episodes.csv"), read_log(evaluation / "episodes.csv")
     assert [r["episode"] for r in trained] == [0, 1, 2, 3]
     assert [r["agent"] for r in greedy] == ["robot_0", "robot_0"]
+
+
+FIXTURE = Path(__file__).parent / "fixtures" / "shared_policy_logs.json"
+"""Episode logs and parameter digests recorded with the adapter that stepped Python copies of the parallel env."""
+RANDOM_MAPS = WarehouseConfig.random(7, 8, 3, 0.15, seed=3, random_maps=0.15, max_cycles=40)
+RECORDED = {
+    "ppo-random-maps-masked": (SharedPPOLearner, RANDOM_MAPS, dict(
+        n_envs=2, n_steps=32, batch_size=64, n_epochs=2, features_dim=16, hidden=16, train_max_cycles=12,
+        distances="shelves+robots", mask_blocked=True), 3 * 2 * 3 * 32),
+    "ppo-case5-shelves": (SharedPPOLearner, warehouse_env.paper_case(5), dict(
+        n_envs=2, n_steps=32, batch_size=64, n_epochs=2, features_dim=16, hidden=16, train_max_cycles=20,
+        distances="shelves", shaping=0.0), 2 * 2 * 4 * 32),
+    "ppo-case2-plain": (SharedPPOLearner, warehouse_env.paper_case(2), dict(
+        n_envs=3, n_steps=16, batch_size=32, n_epochs=2, features_dim=16, hidden=16, train_max_cycles=20),
+        3 * 3 * 2 * 16),
+    "dqn-random-maps": (SharedDQNLearner, RANDOM_MAPS, dict(
+        n_envs=2, learning_starts=50, batch_size=32, train_max_cycles=10, features_dim=16, hidden=16,
+        distances="shelves+robots"), 400),
+}
+
+
+@pytest.mark.parametrize("name", list(RECORDED))
+def test_training_on_the_batch_simulator_repeats_the_recorded_logs_and_parameters_bit_for_bit(name, tmp_path):
+    pytest.importorskip("sb3_contrib")
+    import hashlib
+    import json
+
+    cls, env, fields, timesteps = RECORDED[name]
+    learner = cls(env, cls.Config(**fields), seed=1)
+    learner.learn(timesteps=timesteps, log=tmp_path / "episodes.csv", progress=False)
+    digest = hashlib.sha256()
+    for value in learner.model.policy.state_dict().values():
+        digest.update(value.numpy().tobytes())
+    recorded = json.loads(FIXTURE.read_text())[name]
+    assert (tmp_path / "episodes.csv").read_text() == recorded["episodes_csv"]
+    assert learner.timesteps_done == recorded["timesteps_done"]
+    assert digest.hexdigest() == recorded["parameters_sha256"]
+
+
+def test_both_backends_give_the_same_slots():
+    pytest.importorskip("numba")
+    config = WarehouseConfig.random(6, 7, 3, 0.2, seed=0, random_maps=0.2, max_cycles=9, finished="remove")
+
+    def rollout(backend):
+        venv = SharedPolicyVecEnv(config, 4, seed=2, distances="shelves+robots", potential=DeliveryPotential(0.5),
+                                  masks=True, backend=backend)
+        rng = np.random.default_rng(0)
+        seen = [venv.reset(), venv.action_masks()]
+        for _ in range(30):
+            obs, rewards, dones, infos = venv.step(rng.integers(0, 4, venv.num_envs))
+            seen += [obs, rewards, dones, venv.action_masks()]
+            seen += [info["terminal_observation"] for info in infos if "terminal_observation" in info]
+        return seen
+
+    for a, b in zip(rollout("numba"), rollout("numpy"), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_learners_leave_no_sb3_folder_in_the_temporary_directory(tmp_path, monkeypatch):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    learner = SharedPPOLearner(lanes(), TINY_PPO, seed=0).learn(timesteps=64, progress=False)
+    learner.save(tmp_path / "policy.zip")
+    SharedPPOLearner.load(tmp_path / "policy.zip")
+    SharedDQNLearner(lanes(), SharedDQNConfig(n_envs=1, learning_starts=8, batch_size=8), seed=0).learn(
+        timesteps=16, progress=False)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.zip"]

@@ -34,8 +34,8 @@ class _Learners(Mapping):
 ALGORITHMS = _Learners({
     "q": "warehouse_rl.tabular_q:QLearner",
     "dqn": "warehouse_rl.dqn:DQNLearner",
-    "ppo-shared": "warehouse_rl.sb3_shared:SharedPPOLearner",
-    "dqn-shared": "warehouse_rl.sb3_shared:SharedDQNLearner",
+    "ppo-shared": "warehouse_rl.shared.learners:SharedPPOLearner",
+    "dqn-shared": "warehouse_rl.shared.learners:SharedDQNLearner",
 })
 """Learner classes by ``--algo`` name."""
 

@@ -12,6 +12,7 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from warehouse_env import batch
+from warehouse_env.batch.features import Boards, boards_of
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import N_ACTIONS
 from warehouse_env.env import make_config
@@ -122,6 +123,15 @@ class VectorWarehouse:
         if self.config.mask_in_observation:
             return {"observation": obs, "action_mask": np.zeros(lead + (N_ACTIONS,), dtype=np.int8)}
         return obs
+
+    @property
+    def boards(self) -> Boards:
+        """The warehouses' padded grids, robot cells and delivery points, as :mod:`warehouse_env.batch.features` reads them.
+
+        Views of the live state: they follow every ``reset``, ``step`` and
+        ``step_turn`` (after auto-reset, the new episodes').
+        """
+        return boards_of(self._rules, self._state)
 
     @property
     def nbytes_per_env(self) -> int:

@@ -1,30 +1,20 @@
-"""The shared-policy baseline: one Stable-Baselines3 policy acts for every robot.
+"""The shared-policy learners: one Stable-Baselines3 policy acts for every robot.
 
-Training runs on the PettingZoo parallel env with the ``"channels"``
-observation, whose fourth plane is the robot's own delivery point, so one
-policy can serve every robot. :class:`~warehouse_rl.vec_env.SharedPolicyVecEnv`
-turns ``n_envs`` env copies into one SB3 ``VecEnv`` slot per robot per copy;
-:class:`SharedPPOLearner` (``--algo ppo-shared``) trains it with PPO,
-:class:`SharedDQNLearner` (``dqn-shared``, from Python only: it needs a ``timesteps`` budget) with DQN.
+Training runs on the batch simulator (:func:`warehouse_env.vector_env`)
+through :class:`~warehouse_rl.shared.vec_env.SharedPolicyVecEnv`, one SB3 slot
+per robot per warehouse; :class:`SharedPPOLearner` (``--algo ppo-shared``)
+trains it with PPO, :class:`SharedDQNLearner` (``dqn-shared``, from Python
+only: it needs a ``timesteps`` budget) with DQN. The policy's input is the
+batch core's egocentric feature vector (:mod:`warehouse_env.batch.features`);
+``predict`` computes the same vector from a robot's ``"channels"``
+observation, so the policy acts in the AEC env as it was trained.
 
-The policy's features are egocentric
-(:class:`~warehouse_rl.vec_env.EgocentricExtractor`): the planes are re-centred on
-the acting robot and joined with the offset to its delivery point, so what the
-policy learns about "shelf to my right, goal up and to the left" carries over
-to maps it never saw.
-Two options help it most there (both off by default, both on in
-``benchmarks/generalisation.py``): ``distances`` adds the moves to the
-delivery point around the shelves (and the other robots) to the features,
-and ``mask_blocked`` never lets it choose a blocked move (sb3-contrib's
-``MaskablePPO``).
-
-Budgets: ``learn(episodes)`` trains until that many more env-copy episodes
+Budgets: ``learn(episodes)`` trains until that many more warehouse episodes
 have ended (the unit of the other trainers; the step size then decays
 linearly to 0 over those episodes), ``learn(timesteps=N)`` for ``N`` more slot
 steps. Evaluation plays the AEC env with greedy actions through
 :func:`warehouse_rl.common.play_episode`, so its rows and ``episodes.csv`` have
-the other trainers' columns. SB3 and torch are imported only when a learner
-is built (the ``sb3`` extra).
+the other trainers' columns.
 """
 
 from __future__ import annotations
@@ -32,13 +22,13 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import typing
 import zipfile
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
+import torch
+from stable_baselines3.common.logger import Logger
+from stable_baselines3.common.utils import configure_logger
 
 import warehouse_env
 from warehouse_env.config import WarehouseConfig
@@ -50,123 +40,14 @@ from warehouse_rl.independent import (
     IndependentLearner,
     check_checkpoint_path,
     check_int,
-    check_number,
 )
+from warehouse_rl.shared.config import SharedConfig, SharedDQNConfig, SharedPPOConfig
+from warehouse_rl.shared.features import DeliveryPotential, free_moves, policy_features
+from warehouse_rl.shared.policy import EgocentricExtractor
+from warehouse_rl.shared.vec_env import SharedPolicyVecEnv
 
-Distances = Literal["none", "shelves", "shelves+robots"]
-DISTANCES = typing.get_args(Distances)
-"""What the policy's distance features go around (``SharedConfig.distances``):
-nothing (no distance features), the shelves, or the shelves and the other robots."""
 CHECKPOINT_FORMAT = "warehouse-rl-shared-policy"
 """The ``format`` entry of a shared-policy checkpoint's ``meta.json``."""
-
-
-@dataclass(frozen=True, kw_only=True)
-class SharedConfig:
-    """What both shared-policy learners share."""
-
-    n_envs: int = 8
-    """Env copies stepped together; SB3 sees ``n_envs * n_robots`` envs."""
-    train_max_cycles: int = 100
-    """Training episodes are truncated after at most this many cycles (the env's
-    ``max_cycles`` if lower). Truncation is bootstrapped, so a short cap only
-    restarts wandering robots sooner; evaluation keeps the env's limit."""
-    alpha: float = 0.001
-    """Learning rate (Adam) at the start of each ``learn`` call."""
-    anneal: bool = True
-    """Decay the learning rate linearly to 0 over each ``learn`` call's budget."""
-    gamma: float = 0.97
-    """Discount factor."""
-    features_dim: int = 128
-    """Width of the egocentric features layer."""
-    hidden: int = 64
-    """Width of both hidden layers of the policy and value heads (PPO) or of the Q head (DQN)."""
-    batch_size: int = 256
-    """Minibatch size."""
-    distances: Distances = "none"
-    """Add the moves to the delivery point, computed from the observation, to
-    the policy's features (:class:`~warehouse_rl.vec_env.EgocentricExtractor`):
-    ``"shelves"`` around the shelves, ``"shelves+robots"`` around the other
-    robots too; what a planner would tell each robot. ``"none"``: the policy
-    sees only the map around it and must learn to find paths itself."""
-    mask_blocked: bool = False
-    """Never choose a move that the observation shows is blocked (off the
-    grid, into a shelf or into another robot; :func:`~warehouse_rl.vec_env.free_moves`),
-    in training and in ``predict``: PPO becomes sb3-contrib's ``MaskablePPO``.
-    PPO only (SB3's DQN has no masks)."""
-    shaping: float = 0.5
-    """Reward shaping during training: each move earns ``phi(s') - phi(s)`` on
-    top of the env's reward, with ``phi`` minus ``shaping`` times the moves left
-    to the delivery point around the shelves
-    (:class:`~warehouse_rl.vec_env.DeliveryPotential`): ``+shaping`` for a move
-    closer, ``-shaping`` for one away, 0 for a blocked one. Episode logs keep the
-    env's rewards. 0: off. See docs/shared_policy.md for why the difference is
-    not discounted."""
-
-    def __post_init__(self):
-        for name in ("n_envs", "train_max_cycles", "features_dim", "hidden", "batch_size"):
-            check_int(name, getattr(self, name), minimum=1)
-        check_number("shaping", self.shaping, low=0.0, high=100.0)
-        check_number("alpha", self.alpha, low=0.0, high=1.0)
-        check_number("gamma", self.gamma, low=0.0, high=1.0)
-        if self.alpha == 0.0:
-            raise ValueError("alpha must be > 0 (a learning rate of 0 learns nothing), got 0")
-        if self.distances not in DISTANCES:
-            raise ValueError(f"distances must be one of {', '.join(DISTANCES)}, got {self.distances!r}")
-        for name in ("anneal", "mask_blocked"):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
-
-
-@dataclass(frozen=True, kw_only=True)
-class SharedPPOConfig(SharedConfig):
-    """The shared PPO learner (SB3's ``PPO``)."""
-
-    n_steps: int = 128
-    """Steps per slot in one rollout; a rollout holds ``n_steps * n_envs * n_robots`` samples."""
-    n_epochs: int = 10
-    """Passes over each rollout (fewer learnt too slowly in our probes)."""
-    gae_lambda: float = 0.95
-    """GAE lambda."""
-    clip_range: float = 0.2
-    """Clipping of the probability ratio."""
-    ent_coef: float = 0.01
-    """Entropy bonus (less left robots stuck in our probes)."""
-
-    def __post_init__(self):
-        super().__post_init__()
-        for name in ("n_steps", "n_epochs"):
-            check_int(name, getattr(self, name), minimum=1)
-        for name in ("gae_lambda", "clip_range", "ent_coef"):
-            check_number(name, getattr(self, name), low=0.0, high=1.0)
-
-
-@dataclass(frozen=True, kw_only=True)
-class SharedDQNConfig(SharedConfig):
-    """The shared DQN learner (SB3's ``DQN``)."""
-
-    memory: int = 50_000
-    """Replay memory capacity (one memory for all robots)."""
-    learning_starts: int = 1_000
-    """Slot steps before the first gradient step."""
-    exploration_fraction: float = 0.3
-    """Fraction of a ``timesteps`` budget over which epsilon falls from 1 to ``epsilon_min``."""
-    epsilon_min: float = 0.02
-    """Final exploration rate."""
-    target_sync: int = 1_000
-    """Slot steps between target-network syncs."""
-    train_freq: int = 4
-    """Steps of the whole VecEnv between gradient steps."""
-
-    def __post_init__(self):
-        super().__post_init__()
-        for name in ("memory", "target_sync", "train_freq"):
-            check_int(name, getattr(self, name), minimum=1)
-        if self.mask_blocked:
-            raise ValueError("mask_blocked=True needs ppo-shared (sb3-contrib's MaskablePPO); SB3's DQN has no action masks")
-        check_int("learning_starts", self.learning_starts, minimum=0)
-        for name in ("exploration_fraction", "epsilon_min"):
-            check_number(name, getattr(self, name), low=0.0, high=1.0)
 
 
 class _Anneal:
@@ -240,10 +121,6 @@ class SharedPolicyLearner:
     checkpoint_suffix = ".zip"
 
     def __init__(self, env, config: SharedConfig | None = None, *, seed: int = 0):
-        import torch
-
-        from warehouse_rl.vec_env import DeliveryPotential, SharedPolicyVecEnv, free_moves
-
         config = self.Config() if config is None else config
         if not isinstance(config, self.Config):
             raise TypeError(f"config must be a {self.Config.__name__}, got {type(config).__name__}")
@@ -258,22 +135,20 @@ class SharedPolicyLearner:
             self.env_config, max_cycles=min(self.env_config.max_cycles, config.train_max_cycles)
         )
         potential = DeliveryPotential(config.shaping) if config.shaping > 0 else None
-        self._free_moves = free_moves if config.mask_blocked else None
-        self.venv = SharedPolicyVecEnv(lambda: warehouse_env.parallel_env(train_config), config.n_envs, seed=self.seed,
-                                       potential=potential, gamma=1.0, action_mask=self._free_moves)
+        self.venv = SharedPolicyVecEnv(train_config, config.n_envs, seed=self.seed, distances=config.distances,
+                                       potential=potential, gamma=1.0, masks=config.mask_blocked)
         self.schedule = _Anneal(config.alpha, config.anneal)
         self.model = self._make_model(self._policy_kwargs())
+        self.model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in the temporary directory
         self._eval_env = None
 
     from_options = classmethod(IndependentLearner.from_options.__func__)
     """Build a learner from a flat mapping of config fields (as the independent learners do)."""
 
     def _policy_kwargs(self) -> dict:
-        from warehouse_rl.vec_env import EgocentricExtractor
-
         return {
             "features_extractor_class": EgocentricExtractor,
-            "features_extractor_kwargs": {"features_dim": self.config.features_dim, "distances": self.config.distances},
+            "features_extractor_kwargs": {"features_dim": self.config.features_dim},
             "net_arch": [self.config.hidden, self.config.hidden],
         }
 
@@ -315,10 +190,8 @@ class SharedPolicyLearner:
         from tqdm.auto import tqdm
 
         self.model.tensorboard_log = None if tensorboard is None else str(tensorboard)
-        if tensorboard is None:
-            from stable_baselines3.common.logger import Logger
-
-            self.model.set_logger(Logger(folder=None, output_formats=[]))  # no /tmp/SB3-* folder per run
+        self.model.set_logger(Logger(folder=None, output_formats=[]) if tensorboard is None else
+                              configure_logger(0, str(tensorboard), self.algorithm, reset_num_timesteps=False))
         self.schedule.remaining = None if episodes is None else 1.0
         bar = tqdm(total=int(budget), desc=f"{self.algorithm} training", unit="ep" if episodes else "step",
                    disable=not progress)
@@ -344,10 +217,11 @@ class SharedPolicyLearner:
         the policy's distribution (False; PPO's own way of acting, drawn with
         torch's generator, which :meth:`seed_sampling` seeds). SB3's DQN has no
         distribution to draw from: ``dqn-shared`` accepts only True. With
-        ``mask_blocked`` the action is drawn among :func:`~warehouse_rl.vec_env.free_moves`
-        (``self.model.predict`` called directly, without ``action_masks=``, is not masked).
+        ``mask_blocked`` the action is drawn among :func:`~warehouse_rl.shared.features.free_moves`
+        (``self.model.predict`` called directly, without ``action_masks=``, is not masked). The
+        policy sees :func:`~warehouse_rl.shared.features.policy_features` of the observation.
         """
-        shape = self.venv.observation_space.shape
+        shape = (4, self.env_config.rows, self.env_config.cols)
         observation = np.asarray(observation)
         if observation.shape != shape:
             raise ValueError(
@@ -356,17 +230,16 @@ class SharedPolicyLearner:
             )
         if not deterministic and not self._samples_actions:
             raise ValueError(f"{self.algorithm} has no action distribution to sample: use deterministic=True")
-        if self._free_moves is None:
-            action, _ = self.model.predict(observation, deterministic=deterministic)
+        masks = free_moves(observation) if self.config.mask_blocked else None
+        features = policy_features(observation, self.config.distances)
+        if masks is None:
+            action, _ = self.model.predict(features, deterministic=deterministic)
         else:
-            action, _ = self.model.predict(observation, deterministic=deterministic,
-                                           action_masks=self._free_moves(observation))
+            action, _ = self.model.predict(features, deterministic=deterministic, action_masks=masks)
         return int(action)
 
     def seed_sampling(self, seed: int) -> None:
         """Seed the draws of ``predict(..., deterministic=False)`` (torch's global generator)."""
-        import torch
-
         check_int("seed", seed, minimum=0)
         torch.manual_seed(seed)
 

@@ -1,0 +1,29 @@
+"""The shared-policy baseline: one Stable-Baselines3 policy acts for every robot, trained on the batch simulator.
+
+The modules, each importing only those before it:
+
+* :mod:`~warehouse_rl.shared.config`: the learners' configs.
+* :mod:`~warehouse_rl.shared.features`: what the policy sees and may do for
+  one ``"channels"`` observation, and the shaping potential (the batch
+  core's :mod:`warehouse_env.batch.features` on a board of one).
+* :mod:`~warehouse_rl.shared.vec_env`: the SB3 ``VecEnv`` of ``warehouses x
+  robots`` slots over :func:`warehouse_env.vector_env`.
+* :mod:`~warehouse_rl.shared.policy`: the features extractor.
+* :mod:`~warehouse_rl.shared.learners`: ``SharedPPOLearner`` (``--algo
+  ppo-shared``), ``SharedDQNLearner`` (``dqn-shared``) and ``evaluate_policy``.
+
+Everything here needs the ``sb3`` extra (stable-baselines3, sb3-contrib, torch).
+"""
+
+from warehouse_rl.shared.config import DISTANCES, SharedConfig, SharedDQNConfig, SharedPPOConfig
+from warehouse_rl.shared.learners import (
+    SharedDQNLearner,
+    SharedPolicyLearner,
+    SharedPPOLearner,
+    evaluate_policy,
+)
+
+__all__ = [
+    "DISTANCES", "SharedConfig", "SharedDQNConfig", "SharedDQNLearner", "SharedPPOConfig", "SharedPPOLearner",
+    "SharedPolicyLearner", "evaluate_policy",
+]
