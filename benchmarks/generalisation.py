@@ -26,14 +26,32 @@ on a held-out map: the cells it moved between at the end, and its moves left
 to the delivery point around the shelves and around the robots parked on
 their delivery points.
 
+Training runs on the batch simulator (``warehouse_rl.shared``), with a PPO
+recipe of bigger rollouts and fewer passes than ``SharedPPOConfig``'s
+defaults (``RECIPE``); ``--n-envs 8 --n-steps 128 --batch-size 256
+--n-epochs 10`` trains with those defaults. ``--reference DIR`` first times
+the training of an earlier version of this project checked out in ``DIR``
+(its own ``benchmarks/generalisation.py``, same seed and budget, run in a
+subprocess that imports that checkout) and prints both training times and
+their ratio. ``--profile`` prints where the training time went: the
+simulator, the batch core's features, masks and potentials, the policy's
+forward passes while collecting rollouts, and PPO's updates.
+
 Run: ``python benchmarks/generalisation.py [--timesteps N] [--maps M] [--seed S]
-[--distances WHAT] [--no-mask-blocked] [--save PATH | --load PATH] [--failures] [--no-baseline] [--quick]``.
+[--distances WHAT] [--no-mask-blocked] [--n-envs N --n-steps N --batch-size N --n-epochs N]
+[--save PATH | --load PATH] [--failures] [--no-baseline] [--reference DIR] [--profile] [--quick]``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -54,6 +72,8 @@ HELD_OUT_SEED = 1_000_000
 """Held-out map ``j`` is ``WarehouseConfig.random(..., seed=HELD_OUT_SEED + j)``."""
 SAMPLING_SEED = 0
 """Seeds torch's generator before each map set is played with sampled actions."""
+RECIPE = {"n_envs": 32, "n_steps": 64, "batch_size": 1024, "n_epochs": 4}
+"""The PPO fields this benchmark trains with unless told otherwise (the rest are ``SharedPPOConfig``'s defaults)."""
 
 
 def embedded_preset(rows: int, cols: int, max_cycles: int) -> WarehouseConfig:
@@ -125,6 +145,62 @@ def explain_failures(learner: SharedPolicyLearner, configs: list[WarehouseConfig
     return lines
 
 
+def reference_seconds(checkout: str, args: argparse.Namespace) -> float:
+    """Training seconds of the earlier version in ``checkout``, as its own generalisation benchmark reports them.
+
+    Runs ``checkout/benchmarks/generalisation.py`` with this run's map size,
+    robots, density, seed and budget on one held-out map, in a subprocess
+    whose ``warehouse_env`` and ``warehouse_rl`` are the checkout's.
+    """
+    script = Path(checkout) / "benchmarks" / "generalisation.py"
+    if not script.is_file() or not (Path(checkout) / "trainers").is_dir():
+        raise SystemExit(f"--reference {checkout}: not a checkout of this project (no benchmarks/generalisation.py "
+                         "and trainers/ in it)")
+    with tempfile.TemporaryDirectory() as packages:
+        os.symlink(Path(checkout, "warehouse_env").resolve(), Path(packages, "warehouse_env"))
+        os.symlink(Path(checkout, "trainers").resolve(), Path(packages, "warehouse_rl"))
+        command = [sys.executable, str(script), "--rows", str(args.rows), "--cols", str(args.cols), "--robots",
+                   str(args.robots), "--density", str(args.density), "--max-cycles", str(args.max_cycles),
+                   "--timesteps", str(args.timesteps), "--seed", str(args.seed), "--maps", "1", "--no-baseline"]
+        done = subprocess.run(command, env={**os.environ, "PYTHONPATH": packages}, capture_output=True, text=True,
+                              check=False)
+    found = re.search(r"trained \d+ robot steps, \d+ episodes, (\d+) s", done.stdout)
+    if done.returncode or found is None:
+        raise SystemExit(f"--reference {checkout} failed:\n{done.stdout[-2000:]}{done.stderr[-2000:]}")
+    return float(found.group(1))
+
+
+class Profile:
+    """Seconds spent, during ``learn``, in the simulator, the batch core's features, rollout forwards and updates."""
+
+    def __init__(self, learner: SharedPPOLearner):
+        from warehouse_env.batch import features
+
+        self.seconds = dict.fromkeys(("simulator", "features, masks, potentials", "policy forward (rollouts)",
+                                      "PPO update"), 0.0)
+        vector, model = learner.venv.vector, learner.model
+        vector.step = self._timed("simulator", vector.step)
+        model.policy.forward = self._timed("policy forward (rollouts)", model.policy.forward)
+        model.train = self._timed("PPO update", model.train)
+        for name in ("features", "free_moves", "goal_moves"):
+            setattr(features, name, self._timed("features, masks, potentials", getattr(features, name)))
+
+    def _timed(self, key: str, function):
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                self.seconds[key] += time.perf_counter() - start
+        return timed
+
+    def table(self, total: float) -> str:
+        rows = [*self.seconds.items(), ("the rest (SB3's rollout buffer, the adapter's bookkeeping)",
+                                        total - sum(self.seconds.values()))]
+        return "\n".join(["| part | seconds | share |", "|---|---|---|"] +
+                         [f"| {name} | {seconds:.1f} | {seconds / total:.0%} |" for name, seconds in rows])
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rows", type=int, default=10, help="grid rows of every map (default: %(default)s)")
@@ -146,6 +222,9 @@ def main(argv=None) -> None:
                         help="never choose a move into a shelf, the edge or another robot "
                              "(SharedConfig.mask_blocked, sb3-contrib's MaskablePPO) (default: on; a loaded "
                              "policy keeps its own)")
+    for name, default in RECIPE.items():
+        parser.add_argument(f"--{name.replace('_', '-')}", type=int, default=default,
+                            help=f"SharedPPOConfig.{name} (default: %(default)s)")
     parser.add_argument("--save", help="write the trained policy here")
     parser.add_argument("--load", help="evaluate this saved policy instead of training one")
     parser.add_argument("--failures", action="store_true",
@@ -154,6 +233,11 @@ def main(argv=None) -> None:
     parser.add_argument("--no-baseline", action="store_true",
                         help="leave out the untrained policy's rows (the slowest to play: it never delivers), "
                              "for example to score a --load-ed policy again")
+    parser.add_argument("--reference", metavar="DIR",
+                        help="first time the training of the earlier version checked out in DIR (same seed and "
+                             "budget, its own benchmark) and print both training times and their ratio")
+    parser.add_argument("--profile", action="store_true",
+                        help="print where the training time went (simulator, features, forward passes, updates)")
     parser.add_argument("--quick", action="store_true", help="2 robots, 20k steps, 10 maps: a smoke run")
     args = parser.parse_args(argv)
     if args.quick:
@@ -177,17 +261,26 @@ def main(argv=None) -> None:
     if args.load and (args.distances is not None or args.mask_blocked is not None):
         parser.error("--distances and --mask-blocked choose how to train; a --load-ed policy keeps the ones it "
                      "was trained with (see the header line)")
+    if args.load and (args.reference or args.profile):
+        parser.error("--reference and --profile time the training: leave out --load")
+    reference = reference_seconds(args.reference, args) if args.reference else None
     if args.load:
         learner = SharedPPOLearner.load(args.load)
         how = f"loaded from {args.load}"
     else:
         start = time.perf_counter()
         config = SharedPPOConfig(distances=args.distances or "shelves+robots",
-                                 mask_blocked=args.mask_blocked is not False)
+                                 mask_blocked=args.mask_blocked is not False,
+                                 **{name: getattr(args, name) for name in RECIPE})
         learner = SharedPPOLearner(train_config, config, seed=args.seed)
+        profile = Profile(learner) if args.profile else None
+        learn_start = time.perf_counter()
         learner.learn(timesteps=args.timesteps, progress=True)
-        how = (f"trained {learner.timesteps_done} robot steps, {learner.episodes_done} episodes, "
-               f"{time.perf_counter() - start:.0f} s")
+        learn_seconds = time.perf_counter() - learn_start
+        seconds = time.perf_counter() - start
+        recipe = ", ".join(f"{name}={getattr(config, name)}" for name in RECIPE)
+        how = (f"trained {learner.timesteps_done} robot steps ({recipe}), {learner.episodes_done} episodes, "
+               f"{seconds:.0f} s")
         if args.save:
             learner.save(args.save)
     untrained = SharedPPOLearner(train_config, learner.config, seed=learner.seed)
@@ -195,6 +288,11 @@ def main(argv=None) -> None:
                 f"shaping={learner.config.shaping}")
     print(f"shared PPO policy ({features}) on {args.rows}x{args.cols}, {args.robots} robots, density {args.density}, "
           f"a new map every episode, episodes of at most {args.max_cycles} cycles, seed {learner.seed}: {how}")
+    if reference is not None:
+        print(f"training time: {seconds:.1f} s here, {reference:.0f} s for the version in {args.reference}: "
+              f"{reference / seconds:.1f}x faster")
+    if profile is not None:
+        print(f"\nwhere the {learn_seconds:.0f} s of learn() went:\n{profile.table(learn_seconds)}")
     print()
     print("| maps | policy | actions | n | success rate | optimality fraction | collisions / robot |")
     print("|---|---|---|---|---|---|---|")

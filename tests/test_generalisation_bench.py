@@ -1,5 +1,7 @@
 """Smoke tests of benchmarks/generalisation.py on tiny maps (its learning is measured in docs/shared_policy.md)."""
 
+import re
+
 import pytest
 
 pytest.importorskip("stable_baselines3")
@@ -37,3 +39,35 @@ def test_the_embedded_preset_keeps_case_5_and_fills_the_rest_with_shelves(bench)
     assert config.obstacle_mask()[10:, :].all() and config.obstacle_mask()[:, 10:].all()
     with pytest.raises(ValueError, match="does not fit"):
         bench.embedded_preset(8, 10, max_cycles=50)
+
+
+TINY = ["--robots", "2", "--max-cycles", "20", "--timesteps", "256", "--maps", "2", "--n-envs", "2",
+        "--n-steps", "32", "--batch-size", "64", "--n-epochs", "1", "--no-baseline"]
+
+
+def test_profile_splits_the_training_time_and_the_reference_is_timed_by_its_own_benchmark(bench, tmp_path, capsys):
+    checkout = tmp_path / "earlier"
+    (checkout / "benchmarks").mkdir(parents=True)
+    (checkout / "trainers").mkdir()
+    (checkout / "warehouse_env").mkdir()
+    (checkout / "benchmarks" / "generalisation.py").write_text(
+        "import os, sys, warehouse_rl\n"
+        f"assert os.path.realpath(warehouse_rl.__path__[0]) == {str(checkout / 'trainers')!r}\n"
+        "assert sys.argv[sys.argv.index('--timesteps') + 1] == '256'\n"
+        "print('shared PPO policy (...): trained 256 robot steps, 3 episodes, 4000 s')\n")
+    bench.main([*TINY, "--profile", "--reference", str(checkout)])
+    out = capsys.readouterr().out
+    assert "(n_envs=2, n_steps=32, batch_size=64, n_epochs=1)" in out
+    here, ratio = re.search(rf"training time: ([\d.]+) s here, 4000 s for the version in {checkout}: ([\d.]+)x faster",
+                            out).groups()
+    assert float(ratio) == pytest.approx(4000 / float(here), rel=0.05)
+    parts = [line.split(" | ")[0].lstrip("| ") for line in out.split("went:\n")[1].split("\n\n")[0].splitlines()[2:]]
+    assert parts[:4] == ["simulator", "features, masks, potentials", "policy forward (rollouts)", "PPO update"]
+    assert "| held-out random | trained | greedy | 2 |" in out
+
+
+def test_a_reference_that_is_not_a_checkout_is_refused(bench, tmp_path):
+    with pytest.raises(SystemExit, match="not a checkout of this project"):
+        bench.main([*TINY, "--reference", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        bench.main(["--load", "policy.zip", "--profile"])
