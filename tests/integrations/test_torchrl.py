@@ -1,4 +1,4 @@
-"""TorchRL's PettingZooWrapper through ``warehouse_env.integrations.torchrl.make_env``.
+"""TorchRL's PettingZooWrapper through ``warehouse_env.integrations.torchrl.make_env``, and ``batch_env`` on the batch simulator.
 
 Run in the torchrl venv: ``.ci/integration torchrl``.
 """
@@ -15,7 +15,7 @@ from torchrl.envs.utils import check_env_specs  # noqa: E402
 
 import warehouse_env  # noqa: E402
 from warehouse_env import WarehouseConfig  # noqa: E402
-from warehouse_env.integrations.torchrl import GROUP, make_env  # noqa: E402
+from warehouse_env.integrations.torchrl import GROUP, batch_env, make_env  # noqa: E402
 
 # robot_0 delivers one step to the right, robot_1 three steps away: random
 # moves finish them at different cycles, and some episodes reach max_cycles.
@@ -30,7 +30,9 @@ SMALL = WarehouseConfig.from_ascii(
 
 
 def test_the_recipe_in_the_docs(run_recipes):
-    (namespace,) = run_recipes("torchrl")
+    namespace, batched = run_recipes("torchrl")
+    assert batched["batch_rollout"]["next", "robots", "reward"].shape == (64, 100, 4, 1)
+    assert batched["batch_rollout"]["next", "done"].any()
     rollout = namespace["rollout"]
     assert rollout["next", "robots", "reward"].shape == (600, 4, 1)
     ends = rollout["next", "done"].squeeze(-1).nonzero().flatten().tolist()
@@ -121,3 +123,42 @@ def test_serial_env_of_copies():
         # A batched env samples from its own spec, which does not follow the copies' masks.
         lengths, _ = replay(copy, dataclasses.replace(SMALL, flatten=True), masked_sampling=False)
         assert len(lengths) >= 2
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [{}, {"flatten": True}, {"observation": "channels", "action_mask": False},
+     {"observation": "local", "random_maps": 0.1, "finished": "remove"}],
+    ids=["paper", "flatten", "channels-unmasked", "local-random-maps-remove"],
+)
+def test_batch_env_specs(fields):
+    env = batch_env(num_envs=3, seed=0, **fields)
+    check_env_specs(env)
+    assert env.batch_size == (3,) and env.action_spec[GROUP, "action"].shape == (3, 4)
+    assert ((GROUP, "action_mask") in env.observation_spec.keys(True)) == fields.get("action_mask", True)
+
+
+def test_batch_env_rollouts_replay_on_the_env_warehouse_by_warehouse():
+    env = batch_env(SMALL, num_envs=4, seed=0)
+    torch.manual_seed(0)
+    td = env.rollout(150, break_when_any_done=False)
+    assert td.shape == (4, 150)
+    for k in range(4):
+        lengths, staggered = replay(td[k], SMALL)
+        assert len(lengths) >= 5 and staggered >= 1
+        assert sum(lengths) <= td.shape[1] < sum(lengths) + SMALL.max_cycles
+
+
+def test_batch_env_follows_the_seeds_of_the_parallel_env_and_refuses_a_live_reset():
+    config = WarehouseConfig.random(6, 7, 3, 0.2, seed=0, random_maps=0.2, flatten=True)
+    env = batch_env(config, num_envs=3, seed=5)
+    first = env.reset()
+    for k in range(3):
+        observations, _ = warehouse_env.parallel_env(config).reset(seed=5 + k)
+        assert first[GROUP, "observation"][k].tolist() == [observations[a].tolist() for a in observations]
+    env.set_seed(5)
+    assert torch.equal(env.reset()[GROUP, "observation"], first[GROUP, "observation"])
+    live = first.clone()
+    live["_reset"] = torch.tensor([[True], [False], [False]])
+    with pytest.raises(RuntimeError, match="only when its episode has ended"):
+        env.reset(live)

@@ -1,6 +1,9 @@
-"""TorchRL: the warehouse as a TorchRL ``EnvBase``, through TorchRL's own ``PettingZooWrapper``.
+"""TorchRL: the warehouse as a TorchRL ``EnvBase``, one env through ``PettingZooWrapper`` or K on the batch simulator.
 
-``make_env(...)`` wraps the parallel env with the flags its episodes need.
+``make_env(...)`` wraps the parallel env with the flags its episodes need;
+``batch_env(num_envs=K, ...)`` is an ``EnvBase`` of ``batch_size=[K]`` over
+:func:`warehouse_env.vector_env` (the way VMAS plugs into TorchRL and
+BenchMARL), with the same keys, one cycle of every warehouse per ``step``.
 With TorchRL's defaults for a parallel env (``done_on_any=True``) the env is
 declared done, and reset, when the *first* robot delivers; a robot that leaves
 ``agents`` needs ``use_mask=True``. TorchRL's AEC path does not work here: it
@@ -17,12 +20,23 @@ What TorchRL sees, one group ``"robots"`` of all robots (batch dim n_robots):
   on they read zeros (set ``loss.loss_mask_key = ("robots", "mask")``);
 * ``("robots", "done" | "terminated" | "truncated")`` per robot, and the root
   ``"done"`` once every robot is done (all delivered, or ``max_cycles``);
-* ``("robots", "info", key)``: the env's infos (position, moves, ...).
+* ``("robots", "info", key)``: the env's infos (position, moves, ...;
+  ``make_env`` only).
+
+``batch_env`` puts a leading dim K before all of these. Its warehouses reset
+themselves when their episode ends (the simulator's auto-reset): the step
+that ends one returns its final observation, and the reset that TorchRL then
+asks for (``"_reset"`` True there) returns the first observation of the new
+episode without stepping anything. ``reset()`` without ``"_reset"`` starts
+every warehouse afresh.
 """
 
 from __future__ import annotations
 
+import functools
 import warnings
+
+import numpy as np
 
 from warehouse_env.config import WarehouseConfig
 
@@ -65,6 +79,128 @@ def make_env(config: WarehouseConfig | None = None, *, seed: int | None = None, 
             seed=seed,
             device=device,
         )
+
+
+def batch_env(config: WarehouseConfig | None = None, *, num_envs: int, seed: int | None = None, device=None,
+              backend: str | None = None, **fields):
+    """A TorchRL ``EnvBase`` of ``batch_size=[num_envs]`` over ``warehouse_env.vector_env(config, **fields)``.
+
+    One agent group ``"robots"`` (module docstring), one cycle per ``step``:
+    ``("robots", "action")`` int64 ``(num_envs, robots)``. ``action_mask``
+    defaults to True here, as for :func:`make_env`; the categorical action
+    spec follows it, so ``rand_action`` draws free moves. ``seed`` seeds
+    warehouse k with ``seed + k`` at the first reset (``set_seed`` at the
+    next one); ``backend`` is ``vector_env``'s; ``device`` is TorchRL's.
+    """
+    from warehouse_env import vector_env
+
+    vector = vector_env(config, num_envs=num_envs, seed=seed, backend=backend, **{"action_mask": True, **fields})
+    if vector.config.mask_in_observation:
+        raise ValueError("batch_env gives the action mask as ('robots', 'action_mask'): leave mask_in_observation off")
+    return _batch_env_class()(vector, device=device)
+
+
+@functools.cache
+def _batch_env_class():
+    """The ``EnvBase`` subclass behind :func:`batch_env` (defined once torchrl is imported)."""
+    import torch
+    from tensordict import TensorDict
+    from torchrl.data import Categorical, Composite, Unbounded
+    from torchrl.envs import EnvBase
+
+    class WarehouseBatchEnv(EnvBase):
+        """K warehouses of the batch simulator as one TorchRL env (see :func:`batch_env`)."""
+
+        def __init__(self, vector, device=None):
+            k, n = vector.num_envs, vector.num_robots
+            super().__init__(device=device, batch_size=torch.Size([k]), allow_done_after_reset=False)
+            self.vector = vector
+            """The batch simulator."""
+            self._masked = vector.config.action_mask
+            dtype = torch.from_numpy(np.zeros(0, dtype=vector.observation_dtype)).dtype
+            robots = {"observation": Unbounded((k, n, *vector.observation_shape), dtype=dtype, device=self.device),
+                      "mask": Categorical(2, (k, n), dtype=torch.bool, device=self.device)}
+            if self._masked:
+                robots["action_mask"] = Categorical(2, (k, n, 4), dtype=torch.bool, device=self.device)
+            self.observation_spec = Composite({GROUP: Composite(robots, shape=(k, n))}, shape=(k,))
+            self.action_spec = Composite({GROUP: Composite(
+                {"action": Categorical(4, (k, n), dtype=torch.int64, device=self.device)}, shape=(k, n))}, shape=(k,))
+            self.reward_spec = Composite({GROUP: Composite(
+                {"reward": Unbounded((k, n, 1), device=self.device)}, shape=(k, n))}, shape=(k,))
+            flags = ("done", "terminated", "truncated")
+            self.done_spec = Composite(
+                {**{f: Categorical(2, (k, 1), dtype=torch.bool, device=self.device) for f in flags},
+                 GROUP: Composite({f: Categorical(2, (k, n, 1), dtype=torch.bool, device=self.device) for f in flags},
+                                  shape=(k, n))}, shape=(k,))
+            self._next_seed = None
+            self._now: dict[str, np.ndarray] = {}
+            """What a reset returns now: every warehouse's live observation, masks and flags."""
+
+        def _set_seed(self, seed):
+            self._next_seed = None if seed is None else int(seed)
+
+        def _reset(self, tensordict=None, **kwargs):
+            partial = None if tensordict is None else tensordict.get("_reset", None)
+            if partial is None or not self._now:
+                obs, infos = self.vector.reset(seed=self._next_seed)
+                self._next_seed = None
+                self._observed(obs, infos, np.ones((self.vector.num_envs, self.vector.num_robots), dtype=bool))
+            elif not self._ended[partial.reshape(-1).cpu().numpy()].all():
+                raise RuntimeError("batch_env resets a warehouse only when its episode has ended (it then has "
+                                   "its next episode ready); call reset() without '_reset' to restart them all")
+            self._ended[:] = False
+            now = self._now
+            zeros = np.zeros((self.vector.num_envs, 1), dtype=bool)
+            return self._tensordict(now["observation"], now["mask"], now.get("action_mask"), zeros, zeros, zeros,
+                                    ~now["mask"], now["delivered"] & ~now["mask"], ~now["mask"] & ~now["delivered"])
+
+        def _step(self, tensordict):
+            actions = tensordict.get((GROUP, "action")).cpu().numpy().astype(np.int64)
+            acted = self._now["mask"]
+            obs, rewards, terminations, truncations, infos = self.vector.step(actions)
+            over = infos["episode_end"].copy()
+            left = ~acted | terminations | truncations
+            left[over] = True
+            delivered = np.where(over[:, None], infos["final_delivered"], infos["delivered"])
+            trailing = [1] * len(self.vector.observation_shape)
+            final = np.where(over.reshape(-1, 1, *trailing), infos["final_observation"], obs)
+            final = final * acted.reshape(*acted.shape, *trailing)
+            success = (over & infos["final_success"])[:, None]
+            masks = infos["action_mask"].astype(bool) if self._masked else None
+            out = self._tensordict(final, ~left, masks, over[:, None], success,
+                                   over[:, None] & ~success, left, delivered & left, left & ~delivered)
+            out.set((GROUP, "reward"), torch.tensor(np.where(acted, rewards, 0.0)[..., None], dtype=torch.float32,
+                                                    device=self.device))
+            live = np.where(over[:, None], True, ~left)
+            self._observed(obs, infos, live)
+            self._ended = over
+            return out
+
+        def _observed(self, obs, infos, live) -> None:
+            """Keep what the next reset returns; the action spec follows the new masks."""
+            view = live.reshape(*live.shape, *[1] * len(self.vector.observation_shape))
+            self._now = {"observation": obs * view, "mask": live, "delivered": infos["delivered"].copy()}
+            self._ended = np.zeros(self.vector.num_envs, dtype=bool)
+            if self._masked:
+                self._now["action_mask"] = infos["action_mask"].astype(bool)
+                self.action_spec[GROUP, "action"].update_mask(torch.tensor(self._now["action_mask"], device=self.device))
+
+        def _tensordict(self, obs, mask, action_mask, done, terminated, truncated, robot_done, robot_terminated,
+                        robot_truncated):
+            def tensor(value):  # a copy: the arrays behind it change at the next step or reset
+                return torch.tensor(value, device=self.device)
+
+            robots = {"observation": tensor(obs), "mask": tensor(mask), "done": tensor(robot_done[..., None]),
+                      "terminated": tensor(robot_terminated[..., None]),
+                      "truncated": tensor(robot_truncated[..., None])}
+            if action_mask is not None:
+                robots["action_mask"] = tensor(action_mask)
+            k, n = mask.shape
+            return TensorDict({GROUP: TensorDict(robots, batch_size=(k, n)), "done": tensor(done),
+                               "terminated": tensor(terminated), "truncated": tensor(truncated)},
+                              batch_size=(k,), device=self.device)
+
+    return WarehouseBatchEnv
 
 
 def _version(text: str) -> tuple[int, ...]:
