@@ -72,7 +72,7 @@ HELD_OUT_SEED = 1_000_000
 """Held-out map ``j`` is ``WarehouseConfig.random(..., seed=HELD_OUT_SEED + j)``."""
 SAMPLING_SEED = 0
 """Seeds torch's generator before each map set is played with sampled actions."""
-RECIPE = {"n_envs": 32, "n_steps": 64, "batch_size": 1024, "n_epochs": 4}
+RECIPE = {"n_envs": 16, "n_steps": 128, "batch_size": 512, "n_epochs": 5}
 """The PPO fields this benchmark trains with unless told otherwise (the rest are ``SharedPPOConfig``'s defaults)."""
 
 
