@@ -60,7 +60,7 @@ def test_profile_splits_the_training_time_and_the_reference_is_timed_by_its_own_
     assert "(n_envs=2, n_steps=32, batch_size=64, n_epochs=1)" in out
     here, ratio = re.search(rf"training time: ([\d.]+) s here, 4000 s for the version in {checkout}: ([\d.]+)x faster",
                             out).groups()
-    assert float(ratio) == pytest.approx(4000 / float(here), rel=0.05)
+    assert 4000 / (float(here) + 0.05) <= float(ratio) <= 4000 / (float(here) - 0.05)  # here is rounded to 0.1 s
     parts = [line.split(" | ")[0].lstrip("| ") for line in out.split("went:\n")[1].split("\n\n")[0].splitlines()[2:]]
     assert parts[:4] == ["simulator", "features, masks, potentials", "policy forward (rollouts)", "PPO update"]
     assert "| held-out random | trained | greedy | 2 |" in out

@@ -9,6 +9,8 @@ The modules, each importing only those before it:
 * :mod:`~warehouse_rl.shared.vec_env`: the SB3 ``VecEnv`` of ``warehouses x
   robots`` slots over :func:`warehouse_env.vector_env`.
 * :mod:`~warehouse_rl.shared.policy`: the features extractor.
+* :mod:`~warehouse_rl.shared.training`: the learning-rate schedule and the
+  monitor that logs episodes and stops at the budget.
 * :mod:`~warehouse_rl.shared.learners`: ``SharedPPOLearner`` (``--algo
   ppo-shared``), ``SharedDQNLearner`` (``dqn-shared``) and ``evaluate_policy``.
 

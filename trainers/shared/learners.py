@@ -44,61 +44,11 @@ from warehouse_rl.independent import (
 from warehouse_rl.shared.config import SharedConfig, SharedDQNConfig, SharedPPOConfig
 from warehouse_rl.shared.features import DeliveryPotential, free_moves, policy_features
 from warehouse_rl.shared.policy import EgocentricExtractor
+from warehouse_rl.shared.training import Anneal, TrainingMonitor
 from warehouse_rl.shared.vec_env import SharedPolicyVecEnv
 
 CHECKPOINT_FORMAT = "warehouse-rl-shared-policy"
 """The ``format`` entry of a shared-policy checkpoint's ``meta.json``."""
-
-
-class _Anneal:
-    """Learning-rate schedule: ``start`` times the budget's remaining fraction (or constant).
-
-    SB3 measures the remaining fraction in timesteps; with an episode budget
-    the training monitor sets :attr:`remaining` instead.
-    """
-
-    def __init__(self, start: float, anneal: bool):
-        self.start, self.anneal = float(start), bool(anneal)
-        self.remaining: float | None = None
-
-    def __call__(self, progress_remaining: float) -> float:
-        if not self.anneal:
-            return self.start
-        return self.start * (progress_remaining if self.remaining is None else self.remaining)
-
-
-class _TrainingMonitor:
-    """Called by SB3 after every VecEnv step: logs finished episodes, updates the bar, stops at the budget."""
-
-    def __init__(self, learner: SharedPolicyLearner, log: EpisodeLog | None, bar, episodes: int | None,
-                 callback=None):
-        self.learner, self.log, self.bar, self.episodes, self.callback = learner, log, bar, episodes, callback
-        self.stopped = False
-        self.count = 0
-        self.recent: list[float] = []
-
-    def __call__(self, _locals: dict, _globals: dict) -> bool:
-        learner, venv = self.learner, self.learner.venv
-        finished, venv.finished = venv.finished, []
-        if self.episodes is not None:
-            finished = finished[: self.episodes - self.count]
-        for records in finished:
-            rows = [record.row(learner.episodes_done) for record in records]
-            if self.log is not None:
-                self.log.write(rows)
-            learner.episodes_done += 1
-            self.count += 1
-            self.recent = (self.recent + [r["return"] for r in rows])[-100 * venv.n_robots:]
-            if self.callback is not None and self.callback(learner):
-                self.stopped = True
-                break
-        if self.episodes is not None:
-            learner.schedule.remaining = max(0.0, 1.0 - self.count / self.episodes)
-        if self.bar is not None:
-            self.bar.update(venv.num_envs if self.episodes is None else len(finished))
-            if finished and self.recent:
-                self.bar.set_postfix(mean_return=f"{np.mean(self.recent):.2f}", refresh=False)
-        return not self.stopped and (self.episodes is None or self.count < self.episodes)
 
 
 class SharedPolicyLearner:
@@ -137,7 +87,7 @@ class SharedPolicyLearner:
         potential = DeliveryPotential(config.shaping) if config.shaping > 0 else None
         self.venv = SharedPolicyVecEnv(train_config, config.n_envs, seed=self.seed, distances=config.distances,
                                        potential=potential, gamma=1.0, masks=config.mask_blocked)
-        self.schedule = _Anneal(config.alpha, config.anneal)
+        self.schedule = Anneal(config.alpha, config.anneal)
         self.model = self._make_model(self._policy_kwargs())
         self.model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in the temporary directory
         self._eval_env = None
@@ -197,7 +147,7 @@ class SharedPolicyLearner:
                    disable=not progress)
         csv_log = EpisodeLog(log, append=self.episodes_done > 0) if log is not None else None
         try:
-            monitor = _TrainingMonitor(self, csv_log, bar, episodes, callback)
+            monitor = TrainingMonitor(self, csv_log, bar, episodes, callback)
             total = int(timesteps) if episodes is None else np.iinfo(np.int64).max // 4
             self.model.learn(total, callback=monitor, reset_num_timesteps=False, tb_log_name=self.algorithm)
         finally:
