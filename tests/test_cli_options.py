@@ -66,12 +66,8 @@ def test_command_modules_are_not_libraries_and_the_env_never_imports_the_trainer
         assert not _imports(path, "warehouse_rl"), path.name
 
 
-SB3_SIDE = {"warehouse_rl.sb3_shared", "warehouse_rl.vec_env"}
-"""The shared-policy modules, whose lazy imports of each other are being split into a package of their own."""
-
-
 def test_the_trainers_import_graph_has_no_cycle():
-    graph = {module: imported - SB3_SIDE for module, imported in _graph().items() if module not in SB3_SIDE}
+    graph = _graph()
     done: set[str] = set()
 
     def visit(module: str, path: tuple[str, ...]) -> None:
