@@ -17,7 +17,7 @@ def test_every_page_is_in_the_site_navigation(page):
         f"mkdocs.yml's nav lacks {page}"
 
 
-OUTSIDE = re.compile(r"/work/|/root/|SPEC\.md|shared/notes|field notes|the issue", re.I)
+OUTSIDE = re.compile(r"/work/|/root/|/tmp/\w|SPEC\.md|shared/notes|field notes|the issue", re.I)
 
 
 @pytest.mark.parametrize("path", ["README.md", *(f"docs/{p}" for p in PAGES)])
