@@ -76,3 +76,25 @@ def test_figures_name_the_robots_as_the_env_does(monkeypatch, tmp_path):
     comparison.plot_side_by_side({"paper": [rows]}, tmp_path / "b.png", title="case 2", report=(-1.9, -3.5))
     assert legends == ["robot_0", "robot_1", "robot_0", "report, robot_0: -1.9/episode", "robot_1",
                        "report, robot_1: -3.5/episode"]
+
+
+def test_train_offers_the_learners_with_an_episode_budget_and_their_defaults():
+    from warehouse_rl.registry import ALGORITHMS, DEFAULT_EPISODES
+
+    for name in ALGORITHMS:
+        assert getattr(ALGORITHMS[name], "episode_budget", True) == (name in DEFAULT_EPISODES), name
+        if name in DEFAULT_EPISODES:
+            assert getattr(ALGORITHMS[name], "default_episodes", 1000) == DEFAULT_EPISODES[name], name
+
+
+def test_the_command_line_is_built_without_the_optional_extras(tmp_path):
+    blocker = tmp_path / "sitecustomize.py"  # a core-only install: torch and stable-baselines3 cannot be imported
+    blocker.write_text("import sys\nfor name in ('torch', 'stable_baselines3', 'sb3_contrib'):\n"
+                       "    sys.modules[name] = None\n")
+    env = {**__import__("os").environ, "PYTHONPATH": str(tmp_path)}
+    result = subprocess.run([EXE, "plan", "--case", "1", "--no-frames"], capture_output=True, text=True, env=env,
+                            timeout=120)
+    assert result.returncode == 0 and "optimum: 8.30" in result.stdout, result.stderr
+    result = subprocess.run([EXE, "train", "--case", "1", "--algo", "dqn", "--episodes", "1", "--out",
+                             str(tmp_path / "run")], capture_output=True, text=True, env=env, timeout=120)
+    assert result.returncode == 2 and "'train' extra" in result.stderr and "Traceback" not in result.stderr

@@ -69,7 +69,7 @@ def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
     from warehouse_rl.common import read_log, tensorboard_writer_class
     from warehouse_rl.files import write_text
-    from warehouse_rl.registry import learner_class
+    from warehouse_rl.registry import DEFAULT_EPISODES, learner_class
     from warehouse_rl.runs import (
         StopRequest,
         check_folder,
@@ -119,7 +119,7 @@ def train(args: argparse.Namespace) -> int:
         args.observation = preset_observation(args.preset, args.algo, args.observation)
         env = make_env(args.case, args.reward_closer, args.max_cycles, args.observation)
         learner = cls.from_options(env, options, seed=args.seed)
-        target = getattr(cls, "default_episodes", 1000) if args.episodes is None else args.episodes
+        target = DEFAULT_EPISODES[args.algo] if args.episodes is None else args.episodes
         checkpoint = out / f"checkpoint{cls.checkpoint_suffix}"
         record = {
             "algo": args.algo, "case": args.case, "episodes": target, "seed": args.seed,
@@ -155,7 +155,7 @@ def register(subparsers) -> None:
     from warehouse_env.config import OBSERVATION_MODES
     from warehouse_env.report import CASE_NUMBERS, case_help
     from warehouse_rl.presets import PRESETS, observation_defaults, preset_help
-    from warehouse_rl.registry import ALGORITHMS
+    from warehouse_rl.registry import DEFAULT_EPISODES
 
     parser = subparsers.add_parser(
         "train", help="train one learner on one of the report's cases",
@@ -163,14 +163,13 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--case", type=int, choices=CASE_NUMBERS, default=None,
                         help=f"{case_help()} (default: {RUN_DEFAULTS['case']})")
-    trainable = tuple(name for name in ALGORITHMS if getattr(ALGORITHMS[name], "episode_budget", True))
-    parser.add_argument("--algo", choices=trainable, default=None,
+    parser.add_argument("--algo", choices=tuple(DEFAULT_EPISODES), default=None,
                         help=f"the learner (warehouse_rl.registry): q independent tabular Q-learning, dqn independent "
                              "DQN (docs/trainers.md); the -shared ones train one Stable-Baselines3 policy for all "
                              f"robots (docs/shared_policy.md) (default: {RUN_DEFAULTS['algo']})")
     parser.add_argument("--episodes", type=int, default=None,
                         help="training episodes (default: 1000; ppo-shared: "
-                             f"{ALGORITHMS['ppo-shared'].default_episodes}); with --resume: this many more")
+                             f"{DEFAULT_EPISODES['ppo-shared']}); with --resume: this many more")
     parser.add_argument("--seed", type=int, default=None,
                         help="seeds the learner and the env, and so every random draw (default: "
                              f"{RUN_DEFAULTS['seed']})")

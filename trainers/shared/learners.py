@@ -41,6 +41,7 @@ from warehouse_rl.independent import (
     check_checkpoint_path,
     check_int,
 )
+from warehouse_rl.registry import DEFAULT_EPISODES
 from warehouse_rl.shared.config import SharedConfig, SharedDQNConfig, SharedPPOConfig
 from warehouse_rl.shared.features import DeliveryPotential, free_moves, policy_features
 from warehouse_rl.shared.policy import EgocentricExtractor
@@ -265,7 +266,7 @@ class SharedPPOLearner(SharedPolicyLearner):
 
     Config = SharedPPOConfig
     algorithm = "ppo-shared"
-    default_episodes = 1500
+    default_episodes = DEFAULT_EPISODES["ppo-shared"]
     """``warehouse-rl train``'s budget when ``--episodes`` is not given (see docs/shared_policy.md)."""
 
     def _make_model(self, policy_kwargs: dict):
