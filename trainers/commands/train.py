@@ -168,7 +168,7 @@ def register(subparsers) -> None:
                              "DQN (docs/trainers.md); the -shared ones train one Stable-Baselines3 policy for all "
                              f"robots (docs/shared_policy.md) (default: {RUN_DEFAULTS['algo']})")
     parser.add_argument("--episodes", type=int, default=None,
-                        help="training episodes (default: 1000; ppo-shared: "
+                        help=f"training episodes (default: {DEFAULT_EPISODES['q']}; ppo-shared: "
                              f"{DEFAULT_EPISODES['ppo-shared']}); with --resume: this many more")
     parser.add_argument("--seed", type=int, default=None,
                         help="seeds the learner and the env, and so every random draw (default: "
