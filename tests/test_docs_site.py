@@ -20,7 +20,7 @@ def test_every_page_is_in_the_site_navigation(page):
 OUTSIDE = re.compile(r"/work/|/root/|/tmp/\w|SPEC\.md|shared/notes|field notes|the issue", re.I)
 
 
-@pytest.mark.parametrize("path", ["README.md", *(f"docs/{p}" for p in PAGES)])
+@pytest.mark.parametrize("path", ["README.md", "DESCRIPTION.md", *(f"docs/{p}" for p in PAGES)])
 def test_docs_point_at_nothing_outside_the_repository(path):
     found = [line for line in (ROOT / path).read_text().splitlines() if OUTSIDE.search(line)]
     assert not found, f"{path} refers to something a reader does not have: {found[:3]}"

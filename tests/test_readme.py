@@ -1,4 +1,4 @@
-"""The code in README.md, docs/index.md and docs/environment.md runs, and its drawings match the env.
+"""The code in README.md, DESCRIPTION.md, docs/index.md and docs/environment.md runs, and its drawings match the env.
 
 Every ```python block is executed (in a fresh namespace, in a temporary
 directory). Recipes for other libraries live in docs/integrations/, where the
@@ -17,7 +17,7 @@ import warehouse_env
 from warehouse_env import WarehouseConfig
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCUMENTS = ("README.md", "docs/index.md", "docs/environment.md")
+DOCUMENTS = ("README.md", "DESCRIPTION.md", "docs/index.md", "docs/environment.md")
 
 
 def blocks(language: str) -> list[tuple[str, int, str]]:
