@@ -107,6 +107,7 @@ class WarehouseAdapter:
             self._encoder = FlatEncoder(self._encoder)
         if config.mask_in_observation:
             self._encoder = MaskedEncoder(self._encoder, self._mask_of, N_ACTIONS)
+        self._encode = self._encoder.__call__  # a bound method: half the cost of calling the instance
         self._observation_spaces = {a: self._encoder.space for a in self.possible_agents}
         self._action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
         self.state_space = spaces.Box(
@@ -143,7 +144,7 @@ class WarehouseAdapter:
             i = self._index[agent]
         except KeyError:
             raise self._unknown(agent) from None
-        return self._encoder(i)
+        return self._encode(i)
 
     def _mask_of(self, i: int) -> np.ndarray:
         """Robot ``i``'s action mask where it stands (walls and obstacles)."""

@@ -11,12 +11,23 @@ from warehouse_env.core import N_ACTIONS
 
 
 class _AgentIterable(AECIterable):
-    """``agent_iter()``: refuses to be iterated before ``reset()`` instead of yielding nothing."""
+    """``agent_iter()``: refuses to be iterated before ``reset()`` instead of yielding nothing.
+
+    Each ``iter()`` is a generator with the stopping rule of PettingZoo's
+    ``AECIterator`` (no agents left, or ``max_iter`` yields), at half its cost per turn.
+    """
 
     def __iter__(self):
         if not self.env._started:
             raise RuntimeError("call reset() before agent_iter()")
-        return super().__iter__()
+        return _agents(self.env, self.max_iter)
+
+
+def _agents(env, left):
+    """Yield ``env.agent_selection`` while ``env.agents`` is not empty, at most ``left`` times."""
+    while env.agents and left > 0:
+        left -= 1
+        yield env.agent_selection
 
 
 class WarehouseEnv(WarehouseAdapter, AECEnv):
@@ -90,7 +101,7 @@ class WarehouseEnv(WarehouseAdapter, AECEnv):
             raise RuntimeError("call reset() before last()") from None
         try:
             return (
-                self._encoder(self._index[agent]) if observe else None,
+                self._encode(self._index[agent]) if observe else None,
                 self._cumulative_rewards[agent],
                 self.terminations[agent],
                 self.truncations[agent],
