@@ -144,31 +144,36 @@ class WarehouseEnv(WarehouseAdapter, AECEnv):
         last = self._last_rewarded
         if last is not None:
             rewards[last] = 0.0
-        moving = not world.done[i]
+        done = world.done
+        moving = not done[i]
         reward, ending = world.play_turn(action)
-        if moving:
-            self._sync_info(i, self.infos[agent])
+        if moving:  # the adapter's _sync_info, inlined: it runs on every move
+            info = self.infos[agent]
+            r, c = info["position"] = world.positions[i]
+            info["moves"] = world.moves[i]
+            info["collisions"] = world.collisions[i]
+            info["delivered"] = done[i]
+            info["return"] = world.returns[i]
+            if self._mask_info:
+                info["action_mask"] = world.layout.masks[r][c]
         rewards[agent] = reward
         self._cumulative_rewards[agent] = reward
         self._last_rewarded = agent
-        if ending is None:
-            self.agent_selection = self.possible_agents[world.order[world.turn]]
-        else:
+        if ending:
             self._end_cycle(ending)
-        if self.render_mode == "human":
+        else:  # the turn passed on, or a cycle closed with nobody ending (turn 0 again)
+            self.agent_selection = self.possible_agents[world.order[world.turn]]
+        if self._window is not None:
             self.render()
 
     def _end_cycle(self, ending: list[int]) -> None:
-        """The core closed a cycle: flag the robots whose episode ends; they take their None step next."""
-        names, world = self.possible_agents, self.world
-        if ending:
-            for i in ending:
-                table = self.terminations if world.done[i] else self.truncations
-                table[names[i]] = True
-            self._ending = [names[i] for i in ending]
-            self.agent_selection = self._ending[0]
-        else:
-            self.agent_selection = names[world.order[0]]
+        """The core closed a cycle and ``ending`` robots end: flag them; they take their None step next."""
+        names, done = self.possible_agents, self.world.done
+        for i in ending:
+            table = self.terminations if done[i] else self.truncations
+            table[names[i]] = True
+        self._ending = [names[i] for i in ending]
+        self.agent_selection = self._ending[0]
 
     def _finished_step(self, action) -> None:
         """The None step of a terminated or truncated robot: remove it from the dicts."""

@@ -22,8 +22,9 @@ class PaperEncoder:
         self.space = spaces.Box(0, 3, (world.rows, world.cols), dtype=np.int8)
 
     def __call__(self, i: int) -> np.ndarray:
-        obs = self.world.cells.copy()
-        obs[self.world.positions[i]] = SELF
+        world = self.world
+        obs = world.cells.copy()
+        obs[world.positions[i]] = SELF
         return obs
 
 

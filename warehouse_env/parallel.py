@@ -66,7 +66,7 @@ class WarehouseParallelEnv(WarehouseAdapter, ParallelEnv):
         rewards = dict(zip(agents, values))
         gone = {names[i] for i in ending} if ending else ()
         done = world.done
-        encode = self._encoder
+        encode = self._encode
         observations = {a: encode(index[a]) for a in agents}
         step_infos = {a: infos[a] for a in agents}
         if gone:
