@@ -64,7 +64,8 @@ class Warehouse:
 
     State (read it, never write it): ``cells`` int8, the only occupancy
     array, ``(rows + 2 pad, cols + 2 pad)`` with EMPTY, ROBOT and OBSTACLE
-    codes (the border is OBSTACLE); ``positions`` list of ``(row, col)``;
+    codes (the border is OBSTACLE; the moves read and write it through a
+    memoryview, which costs less per cell); ``positions`` list of ``(row, col)``;
     ``done``, ``moves``, ``collisions``, ``returns`` lists per robot;
     ``order`` the robots still acting, in turn order; ``turn`` the index in
     ``order`` of the robot to act; ``cycle``; ``delivered_cycle`` per robot.
@@ -120,8 +121,19 @@ class Warehouse:
             if not (finished and layout.remove_finished):
                 cells[r + p, c + p] = ROBOT
         self.cells = cells
+        self._grid = memoryview(cells)  # the same cells; reading one cell here costs a third of numpy's
         self.positions = list(positions)
         self.done = list(done)
+
+    def __getstate__(self) -> dict:
+        """Pickle and deepcopy without the memoryview (it cannot be pickled); ``__setstate__`` makes it again."""
+        state = self.__dict__.copy()
+        del state["_grid"]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._grid = memoryview(self.cells)
 
     def restore(self, snapshot: tuple) -> None:
         """:meth:`place` of a ``(positions, done)`` pair."""
@@ -134,14 +146,14 @@ class Warehouse:
         check. The move is :meth:`Layout.outcome` on this state, then applied.
         """
         here = self.positions[i]
-        layout = self.layout
-        there, outcome, reward = layout.outcome(i, here, action, self.cells)
+        layout, cells = self.layout, self._grid
+        there, outcome, reward = layout.outcome(i, here, action, cells)
         self.moves[i] += 1
         self.returns[i] += reward
         if outcome == BLOCKED:
             self.collisions[i] += 1
             return outcome, reward
-        p, cells = layout.pad, self.cells
+        p = layout.pad
         cells[here[0] + p, here[1] + p] = EMPTY
         self.positions[i] = there
         if outcome == DELIVERED:

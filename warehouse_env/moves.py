@@ -80,12 +80,12 @@ class Layout:
     def shape(self) -> tuple[int, int]:
         return self.obstacles.shape
 
-    def outcome(self, i: int, here: Cell, action: int, cells: np.ndarray) -> tuple[Cell, int, float]:
+    def outcome(self, i: int, here: Cell, action: int, cells: np.ndarray | memoryview) -> tuple[Cell, int, float]:
         """Robot ``i`` at ``here`` takes ``action``: ``(cell after, outcome, reward)``; nothing is changed.
 
         The successor function of the rules, on ``cells`` (an occupancy array
-        padded by :attr:`pad`, nonzero where a robot stands; obstacles may be
-        marked too): a move off the grid, into an obstacle or into a robot's
+        padded by :attr:`pad`, or a memoryview of one, nonzero where a robot
+        stands; obstacles may be marked too): a move off the grid, into an obstacle or into a robot's
         cell is blocked (the robot stays, ``reward_blocked``); a move onto
         the goal delivers; the shaping term ``reward_closer * (d_before -
         d_after)`` is added to unblocked moves.
