@@ -1,7 +1,8 @@
 """The one configuration of a warehouse: a frozen, validated dataclass.
 
 Every field is documented once, here, and checked in ``__post_init__`` so that
-bad input fails before anything is built. Make variants with
+bad input fails before anything is built (the map's own checks, its cells on
+the grid and each goal reachable, are in :mod:`warehouse_env.map_checks`). Make variants with
 ``dataclasses.replace`` or with keyword overrides to ``warehouse_env.env``.
 """
 
@@ -14,8 +15,8 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from warehouse_env.geometry import connected_components
 from warehouse_env.layouts import PAPER_GOALS, PAPER_MAP, parse_ascii, random_map
+from warehouse_env.map_checks import cells_of, check_map
 from warehouse_env.report import CASE_NUMBERS, CASES
 from warehouse_env.validation import check_bool, check_choice, check_int, check_number
 
@@ -132,8 +133,8 @@ class WarehouseConfig:
         if self.random_maps is not None:
             object.__setattr__(self, "random_maps", _check_density("random_maps", self.random_maps, or_none=True))
         for name in ("obstacles", "spawns", "goals"):
-            object.__setattr__(self, name, self._cells(name, getattr(self, name)))
-        self._check_map()
+            object.__setattr__(self, name, cells_of(name, getattr(self, name), self.rows, self.cols))
+        check_map(self)
 
     @property
     def n_robots(self) -> int:
@@ -199,68 +200,6 @@ class WarehouseConfig:
             rows=rows, cols=cols, obstacles=parsed.obstacles, spawns=parsed.spawns,
             goals=parsed.goals, **fields,
         )
-
-    def _cells(self, name: str, value) -> tuple[Cell, ...]:
-        if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
-            raise TypeError(f"{name} must be a sequence of (row, col) pairs, got {value!r}")
-        cells = []
-        for k, cell in enumerate(value):
-            if isinstance(cell, (str, bytes)) or not hasattr(cell, "__len__") or len(cell) != 2:
-                raise TypeError(f"{name}[{k}] must be a (row, col) pair, got {cell!r}")
-            r, c = cell
-            for coord in (r, c):
-                if isinstance(coord, bool) or not isinstance(coord, (int, np.integer)):
-                    raise TypeError(f"{name}[{k}] = {cell!r}: coordinates must be ints")
-            r, c = int(r), int(c)
-            if not (0 <= r < self.rows and 0 <= c < self.cols):
-                raise ValueError(
-                    f"{name}[{k}] = {(r, c)} is off the {self.rows}x{self.cols} grid "
-                    f"(rows 0..{self.rows - 1}, cols 0..{self.cols - 1}); move it onto the grid "
-                    "(a new rows or cols needs its own obstacles, spawns and goals: "
-                    "WarehouseConfig.from_ascii or WarehouseConfig.random make all of them)"
-                )
-            cells.append((r, c))
-        return tuple(cells)
-
-    def _check_map(self) -> None:
-        if not self.spawns:
-            raise ValueError("spawns is empty: a warehouse needs at least one robot")
-        if len(self.goals) != len(self.spawns):
-            raise ValueError(
-                f"{len(self.spawns)} spawns but {len(self.goals)} goals: give one delivery point per robot"
-            )
-        obstacles = set(self.obstacles)
-        if len(obstacles) != len(self.obstacles):
-            twice = next(cell for k, cell in enumerate(self.obstacles) if cell in self.obstacles[:k])
-            raise ValueError(f"obstacles lists {twice} twice; list each obstacle cell once")
-        for name in ("spawns", "goals"):
-            cells = getattr(self, name)
-            seen: dict[Cell, int] = {}
-            for k, cell in enumerate(cells):
-                if cell in obstacles:
-                    raise ValueError(f"{name}[{k}] = {cell} is on an obstacle; move it or remove the obstacle")
-                if cell in seen:
-                    raise ValueError(
-                        f"{name}[{seen[cell]}] and {name}[{k}] are both {cell}: "
-                        f"two robots cannot share a {name[:-1]}; give each robot its own"
-                    )
-                seen[cell] = k
-        cells = self.rows * self.cols
-        if self.random_maps is not None and 2 * self.n_robots > cells:
-            raise ValueError(
-                f"random_maps draws {2 * self.n_robots} distinct spawn and delivery cells for "
-                f"{self.n_robots} robots but the {self.rows}x{self.cols} grid has {cells}; "
-                "use a bigger grid or fewer robots"
-            )
-        labels = connected_components(self.obstacle_mask())
-        for k, (spawn, goal) in enumerate(zip(self.spawns, self.goals)):
-            if spawn == goal:
-                raise ValueError(f"robot_{k} spawns on its own delivery point {goal}; move one of them")
-            if labels[spawn] != labels[goal]:
-                raise ValueError(
-                    f"robot_{k}'s delivery point {goal} cannot be reached from its spawn {spawn}: "
-                    "obstacles wall it off; remove an obstacle or move the delivery point"
-                )
 
 
 def paper_case(k: int, **fields) -> WarehouseConfig:
