@@ -189,7 +189,7 @@ class CoreFloorAEC(DoNothingAEC):
         super().__init__(config)
         model = warehouse_env.raw_env(config)
         self._world = model.world
-        self._encode = make_encoder(config.observation, self._world, config.view_radius)
+        self._encode = make_encoder(config.observation, self._world, config.view_radius).__call__  # as raw_env does
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
 
     def observe(self, agent: str):
