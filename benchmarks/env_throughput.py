@@ -76,7 +76,7 @@ BATCH_PEERS = {
 
 @dataclass(frozen=True)
 class Case:
-    """One size: our config and the closest peer configs (peers.md section B)."""
+    """One size: our config and the closest config each peer offers."""
 
     name: str
     ours: WarehouseConfig
@@ -386,7 +386,7 @@ def goals(table: dict) -> list[dict]:
 
     checks = [
         ("env() / pogema-pettingzoo at 10x10x4", ratio(rate("10x10x4", "env"), rate("10x10x4", "pogema-pettingzoo")),
-         ">=", 2.0),
+         ">=", 8.0),
         ("env() / rware at 10x10x4", ratio(rate("10x10x4", "env"), rate("10x10x4", "rware")), ">=", 15.0),
     ]
     for case in table:

@@ -61,8 +61,8 @@ def test_goal_verdicts_follow_the_rates(bench):
         return {column: {"median": rate} for column, rate in rates.items()}
 
     table = {
-        "10x10x4": cells(env=300.0, raw_env=70.0, floor=100.0, **{"pogema-pettingzoo": 100.0, "core-floor": 80.0},
-                         rware=30.0),
+        "10x10x4": cells(env=900.0, raw_env=70.0, floor=100.0, **{"pogema-pettingzoo": 100.0, "core-floor": 80.0},
+                         rware=70.0),
         "64x64x64": cells(env=100.0, raw_env=60.0, floor=100.0, **{"core-floor": 100.0}),
     }
     verdicts = {g["goal"]: g["verdict"] for g in bench.goals(table)}

@@ -17,10 +17,20 @@ def test_every_page_is_in_the_site_navigation(page):
         f"mkdocs.yml's nav lacks {page}"
 
 
-OUTSIDE = re.compile(r"/work/|/root/|/tmp/\w|SPEC\.md|shared/notes|field notes|the issue", re.I)
+OUTSIDE = re.compile(r"/work/|/root/|/tmp/\w|SPEC\.md|shared/notes|field notes|the issue|(peers|ecosystem|STYLE)\.md", re.I)
 
 
 @pytest.mark.parametrize("path", ["README.md", "DESCRIPTION.md", *(f"docs/{p}" for p in PAGES)])
 def test_docs_point_at_nothing_outside_the_repository(path):
+    found = [line for line in (ROOT / path).read_text().splitlines() if OUTSIDE.search(line)]
+    assert not found, f"{path} refers to something a reader does not have: {found[:3]}"
+
+
+CODE = sorted(p.relative_to(ROOT).as_posix() for folder in ("warehouse_env", "trainers", "benchmarks", "examples")
+              for p in (ROOT / folder).rglob("*.py"))
+
+
+@pytest.mark.parametrize("path", CODE)
+def test_code_points_at_nothing_outside_the_repository(path):
     found = [line for line in (ROOT / path).read_text().splitlines() if OUTSIDE.search(line)]
     assert not found, f"{path} refers to something a reader does not have: {found[:3]}"
