@@ -106,6 +106,41 @@ def test_save_load_and_go_on_equals_training_in_one_go(algo, maps, tmp_path):
     assert resumed.episodes_done == 24
 
 
+class _SealedGenerator(BaseWrapper):
+    """Our env through the AEC API only: its generator cannot be read or written, even via ``unwrapped``."""
+
+    @property
+    def np_random(self):
+        raise AssertionError("the learner read the env's np_random")
+
+    @np_random.setter
+    def np_random(self, value):
+        raise AssertionError("the learner wrote the env's np_random")
+
+    @property
+    def unwrapped(self):
+        return self
+
+
+@pytest.mark.parametrize("algo", sorted(LEARNERS))
+def test_resume_uses_only_the_aec_api(algo, tmp_path):
+    """Save, evaluate, load and go on with random maps without touching ``np_random``: the same log."""
+    cls, maps = ALGORITHMS[algo], MAPS["a new random map every episode"]
+    LEARNERS[algo](2, small_env(**maps)).learn(16, log=tmp_path / "whole.csv", progress=False)
+    first = LEARNERS[algo](2, _SealedGenerator(small_env(**maps))).learn(8, log=tmp_path / "split.csv",
+                                                                          progress=False)
+    path = tmp_path / f"checkpoint{cls.checkpoint_suffix}"
+    first.save(path)
+    first.evaluate(2, seed=9)
+    first.learn(4, log=tmp_path / "evaluated.csv", progress=False)
+    resumed = cls.load(path, _SealedGenerator(small_env(**maps)))
+    resumed.learn(8, log=tmp_path / "split.csv", progress=False)
+    whole = (tmp_path / "whole.csv").read_bytes()
+    assert (tmp_path / "split.csv").read_bytes() == whole
+    header, *rows = whole.splitlines(keepends=True)  # two rows per episode: episodes 8-11 are rows 16-23
+    assert b"".join([header, *rows[16:24]]) == (tmp_path / "evaluated.csv").read_bytes()
+
+
 @pytest.mark.parametrize("maps", sorted(MAPS))
 @pytest.mark.parametrize("algo", sorted(LEARNERS))
 def test_evaluate_does_not_change_training(algo, maps, tmp_path):

@@ -1,7 +1,6 @@
 """Trainers for the warehouse: independent tabular Q-learning, independent DQN, a shared SB3 policy.
 
-Every trainer plays an environment only through the PettingZoo AEC API; the
-independent learners also keep the env's generator state
-(``env.unwrapped.np_random``) in their checkpoints, so that a resumed run goes
-on exactly (``warehouse_rl.independent``).
+Every trainer plays an environment only through the PettingZoo AEC API, and
+resumes through it too: the independent learners replay the env's resets from
+their seed, so that a resumed run goes on exactly (``warehouse_rl.independent``).
 """

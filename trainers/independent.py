@@ -15,13 +15,22 @@ Seeding: the learner's seed spawns one ``numpy.random.Generator`` per agent
 evaluation, and the seed of the ``torch.Generator`` that initialises networks.
 The env is reset with the learner's seed once, at the first training episode;
 later episodes call ``reset()`` without a seed, so the env's own stream
-continues. The env's generator state (``env.unwrapped.np_random``, the one
-thing read past the AEC API) is kept in checkpoints, so training, saving,
-loading and training on gives the same result as training in one go. Seeding
-every episode from the learner's seed and the episode number instead would
-make that state unneeded and keep the logs of fixed maps, but change every log
-of ``random_maps`` (each reset draws a map from the env's stream) and of envs
-that draw during an episode.
+continues (each reset of ``random_maps`` draws a map from it).
+
+Resuming goes through the AEC API only: the learner never reads or writes the
+env's generator. Training episode ``k`` is the env's ``k``-th reset since
+``reset(seed=learner.seed)``, so the seed and ``episodes_done`` say where the
+env's stream stands. When the env may have been reset by something else since
+the last training episode (after :meth:`IndependentLearner.load`, after
+:meth:`IndependentLearner.evaluate`, after an interrupted episode), the next
+:meth:`IndependentLearner.learn` replays the resets first:
+``reset(seed=seed)`` then ``reset()`` until ``episodes_done`` resets are done.
+That puts the env's stream exactly where training left it when the env draws
+random numbers only in ``reset()`` (ours does; an env that also draws while
+stepping would resume on another stream). So training, saving, loading and
+training on gives the same logs as training in one go. Resets the caller
+makes on the env between two ``learn()`` calls, other than through the
+learner, move the stream on as they would for any env.
 """
 
 from __future__ import annotations
@@ -110,12 +119,6 @@ def check_aec_env(env, *, box_only: bool) -> None:
             )
 
 
-def _env_generator(env):
-    """The env's ``np_random`` generator, where it has one (ours and most PettingZoo envs do)."""
-    rng = getattr(getattr(env, "unwrapped", env), "np_random", None)
-    return rng if isinstance(rng, np.random.Generator) else None
-
-
 class IndependentLearner:
     """Base of the independent learners: one model per agent, trained in the AEC loop.
 
@@ -156,8 +159,8 @@ class IndependentLearner:
         self.episodes_done = 0
         self._exploring = 1.0
         """1.0 while the agents explore, 0.0 after ``config.greedy_after`` episodes (multiplies epsilon)."""
-        self._env_state: dict | None = None
-        """The env's generator state after training (None: not trained yet, the next episode seeds the env)."""
+        self._env_in_sync = False
+        """Whether the env's last reset was this learner's last training episode (no replay needed)."""
         self._eval_rng = np.random.default_rng(self._eval_seed)
         """Breaks ties where a model knows nothing of a state (an unseen Q-table key); reset per evaluate."""
 
@@ -212,23 +215,21 @@ class IndependentLearner:
         writer = tensorboard_writer(tensorboard)
         from tqdm.auto import tqdm
 
-        env = self.env
         recent: deque[float] = deque(maxlen=100 * len(self.agents))
         csv_log = EpisodeLog(log, append=self.episodes_done > 0) if log is not None else None
         bar = tqdm(total=episodes, desc=f"{self.algorithm} training", unit="ep", disable=not progress)
         try:
-            rng = _env_generator(env)
-            if rng is not None and self._env_state:
-                rng.bit_generator.state = self._env_state
+            if self.episodes_done and not self._env_in_sync:
+                self._replay_resets()
             with self._training():
                 for _ in range(episodes):
                     greedy_after = self.config.greedy_after
                     self._exploring = float(greedy_after == 0 or self.episodes_done < greedy_after)
-                    stats = self._episode(self.seed if self._env_state is None else None)
+                    self._env_in_sync = False  # until the episode is done (an interrupted one is replayed)
+                    stats = self._episode(None if self.episodes_done else self.seed)
+                    self._env_in_sync = True
                     if self.config.epsilon_per == "episode":
                         self.epsilon[:] = np.maximum(self.config.epsilon_min, self.epsilon * self.config.epsilon_decay)
-                    rng = _env_generator(env)  # a seeded reset may have replaced the generator
-                    self._env_state = {} if rng is None else rng.bit_generator.state
                     rows = stats.rows(self.episodes_done)
                     self.episodes_done += 1
                     recent.extend(r["return"] for r in rows)
@@ -251,6 +252,13 @@ class IndependentLearner:
             if writer is not None:
                 writer.close()
         return self
+
+    def _replay_resets(self) -> None:
+        """Put the env's stream where training left it: ``reset(seed=seed)``, then ``reset()``, ``episodes_done`` resets in all."""
+        self.env.reset(seed=self.seed)
+        for _ in range(self.episodes_done - 1):
+            self.env.reset()
+        self._env_in_sync = True
 
     def _episode(self, seed: int | None) -> EpisodeStats:
         """One training episode of the AEC loop (see the module docstring)."""
@@ -288,14 +296,15 @@ class IndependentLearner:
         """Greedy episodes, no learning, no exploration; rows with ``warehouse_rl.common.COLUMNS``.
 
         ``seed`` seeds the env's first evaluation episode (None: the env's
-        stream goes on). The training stream is restored by the next
-        :meth:`learn`, so evaluating does not change what training does.
+        stream goes on). The next :meth:`learn` replays the training resets
+        first, so evaluating does not change what training does.
         """
         check_int("episodes", episodes, minimum=0)
         if seed is not None:
             check_int("seed", seed, minimum=0)
         env, index = self.env, self._index
         rows: list[dict] = []
+        self._env_in_sync = False
         self._eval_rng = np.random.default_rng(self._eval_seed)
         for episode in range(episodes):
             env.reset(seed=seed if episode == 0 else None)
@@ -314,7 +323,7 @@ class IndependentLearner:
 
     # ------------------------------------------------------------- checkpoint
     def _common_state(self) -> dict:
-        """Everything but the models: config, seed, counters, epsilons, generator states."""
+        """Everything but the models: config, seed, counters, epsilons, the learner's generator states."""
         return {
             "format": CHECKPOINT_FORMAT,
             "algorithm": self.algorithm,
@@ -325,7 +334,6 @@ class IndependentLearner:
             "epsilon": self.epsilon.tolist(),
             "steps": self.steps.tolist(),
             "rng": json.dumps([r.bit_generator.state for r in self._rngs]),
-            "env_rng": json.dumps(self._env_state),
         }
 
     @classmethod
@@ -349,5 +357,4 @@ class IndependentLearner:
         learner.steps[:] = np.asarray(state["steps"], dtype=np.int64)
         for rng, rng_state in zip(learner._rngs, json.loads(state["rng"])):
             rng.bit_generator.state = rng_state
-        learner._env_state = json.loads(state["env_rng"])
         return learner
