@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import pytest
 
 import warehouse_env
 from warehouse_rl.common import read_log
 from warehouse_rl.dqn import ADAM_BETAS, ADAM_EPS, DQNConfig, DQNLearner
+from warehouse_rl.replay import ReplayMemory
 
 torch = pytest.importorskip("torch")
 
@@ -24,22 +27,18 @@ def three_robot_env():
     return warehouse_env.env(config)
 
 
-class PerAgentDQN(DQNLearner):
-    """The report's Algorithm 2 done the plain way: each agent's own ``nn.Sequential`` and ``torch.optim``.
+class PerAgentNetworks:
+    """The Q-network interface (``warehouse_rl.q_networks``) the plain way: each agent's own ``nn.Sequential``,
+    target copy and ``torch.optim``, one agent at a time. Starts from the stacked networks' initial weights."""
 
-    At an agent's turn it stores the completed transition, acts, and then takes
-    its gradient steps at once (an ending agent, which does not act, at the end
-    of the episode). Starts from the stacked learner's initial weights.
-    """
-
-    def __init__(self, env, config, seed):
-        super().__init__(env, config, seed=seed)
+    def __init__(self, stacked, config, n_in, n_actions):
+        self.gamma = config.gamma
         self.policy, self.target, self.optimizers = [], [], []
-        for i in range(len(self.agents)):
-            w1, b1, w2, b2, w3, b3 = (p[i] for p in self.nets.param_layers)
-            net = torch.nn.Sequential(torch.nn.Linear(self.n_in, config.hidden), torch.nn.ReLU(),
+        for i in range(len(n_actions)):
+            w1, b1, w2, b2, w3, b3 = (p[i] for p in stacked.param_layers)
+            net = torch.nn.Sequential(torch.nn.Linear(n_in, config.hidden), torch.nn.ReLU(),
                                       torch.nn.Linear(config.hidden, config.hidden), torch.nn.ReLU(),
-                                      torch.nn.Linear(config.hidden, self.n_actions[i]))
+                                      torch.nn.Linear(config.hidden, n_actions[i]))
             with torch.no_grad():
                 for linear, (w, b) in zip(net[0::2], ((w1, b1), (w2, b2), (w3, b3))):
                     linear.weight.copy_(w.T)
@@ -55,49 +54,56 @@ class PerAgentDQN(DQNLearner):
             else:
                 self.optimizers.append(torch.optim.SGD(net.parameters(), lr=config.alpha))
 
-    def _greedy(self, i, observation, rng):
+    def training(self):
+        return contextlib.nullcontext()
+
+    def q_values(self, i, x):
         with torch.no_grad():
-            return int(self.policy[i](torch.from_numpy(self._vector(observation))).argmax())
+            return self.policy[i](torch.from_numpy(x)).numpy()
 
-    def _transition(self, i, obs, action, reward, next_obs, terminal):
-        self.memory.add(i, self._vector(obs), action, reward, self._vector(next_obs), terminal)
-        self._pending[i] = True
+    def targets(self, batch):
+        y = torch.empty_like(batch.reward)
+        with torch.no_grad():
+            for i, target in enumerate(self.target):
+                y[i] = batch.reward[i] + self.gamma * batch.not_done[i] * target(batch.next_obs[i]).max(1).values
+        return y
 
-    def _explore(self, i, observation):
-        action = super()._explore(i, observation)
-        if self._pending[i]:
-            self._train(i)
-        return action
+    def gradient_step(self, obs, action, y, mask):
+        for i in range(len(self.policy)) if mask is None else np.flatnonzero(mask):
+            q = self.policy[i](obs[i]).gather(1, action[i]).squeeze(1)
+            loss = torch.nn.functional.mse_loss(q, y[i])
+            self.optimizers[i].zero_grad()
+            loss.backward()
+            self.optimizers[i].step()
 
-    def _flush(self):
-        for i in np.flatnonzero(self._pending):
-            self._train(i)
-
-    def _train(self, i):
-        memory, config = self.memory, self.config
-        self._pending[i] = False
-        if memory.size[i] >= config.learning_starts:
-            for _ in range(config.gradient_steps):
-                rows = self._rngs[i].integers(0, memory.size[i], config.batch_size)
-                if config.combined_replay:
-                    rows[-1] = (memory.added[i] - 1) % memory.capacity
-                s, s2 = torch.from_numpy(memory.obs[i, rows]), torch.from_numpy(memory.next_obs[i, rows])
-                a = torch.from_numpy(memory.action[i, rows])
-                r, nd = torch.from_numpy(memory.reward[i, rows]), torch.from_numpy(memory.not_done[i, rows])
-                with torch.no_grad():
-                    y = r + config.gamma * nd * self.target[i](s2).max(1).values
-                samples = [slice(j, j + 1) for j in range(config.batch_size)] if config.per_sample else [slice(None)]
-                for j in samples:
-                    q = self.policy[i](s[j]).gather(1, a[j, None]).squeeze(1)
-                    loss = torch.nn.functional.mse_loss(q, y[j])
-                    self.optimizers[i].zero_grad()
-                    loss.backward()
-                    self.optimizers[i].step()
-        if memory.added[i] % config.target_sync == 0:
+    def sync(self, mask):
+        for i in np.flatnonzero(mask):
             self.target[i].load_state_dict(self.policy[i].state_dict())
 
     def weights(self, i):
         return [self.policy[i][k].weight.detach().T for k in (0, 2, 4)]
+
+
+class PlainReplay(ReplayMemory):
+    """Minibatches drawn the plain way: per agent, B rows uniform in its memory (the newest last if combined)."""
+
+    def sample(self, agents, rngs, out, *, newest=False):
+        for i in agents:
+            rows = rngs[i].integers(0, self.size[i], out.size)
+            if newest:
+                rows[-1] = (self.added[i] - 1) % self.capacity
+            out.obs[i], out.next_obs[i] = torch.from_numpy(self.obs[i, rows]), torch.from_numpy(self.next_obs[i, rows])
+            out.action[i, :, 0] = torch.from_numpy(self.action[i, rows])
+            out.reward[i], out.not_done[i] = torch.from_numpy(self.reward[i, rows]), torch.from_numpy(self.not_done[i, rows])
+        return out
+
+
+def per_agent_dqn(env, config, seed):
+    """The report's Algorithm 2 with plain parts: DQNLearner's loop on :class:`PerAgentNetworks` and :class:`PlainReplay`."""
+    learner = DQNLearner(env, config, seed=seed)
+    learner.nets = PerAgentNetworks(learner.nets, config, learner.n_in, learner.n_actions)
+    learner.memory = PlainReplay(len(learner.agents), config.memory, learner.n_in)
+    return learner
 
 
 CONFIGS = {
@@ -118,8 +124,8 @@ def test_stacked_networks_match_a_per_agent_reference(name, tmp_path):
     over a hundred updates the weights drift apart by up to a few 1e-4."""
     config = CONFIGS[name]
     stacked = DQNLearner(three_robot_env(), config, seed=5).learn(12, log=tmp_path / "stacked.csv", progress=False)
-    reference = PerAgentDQN(three_robot_env(), config, seed=5).learn(12, log=tmp_path / "reference.csv",
-                                                                      progress=False)
+    reference = per_agent_dqn(three_robot_env(), config, seed=5).learn(12, log=tmp_path / "reference.csv",
+                                                                        progress=False)
     rows = read_log(tmp_path / "stacked.csv")
     assert sum(r["moves"] for r in rows) > 300
     assert len({r["moves"] for r in rows[-3:]}) > 1 or any(r["truncated"] for r in rows)
@@ -127,10 +133,10 @@ def test_stacked_networks_match_a_per_agent_reference(name, tmp_path):
     assert stacked.nets.updates.min() > 50
     for i in range(3):
         w1, _, w2, _, w3, _ = (p[i] for p in stacked.nets.param_layers)
-        for ours, theirs in zip((w1, w2, w3), reference.weights(i)):
+        for ours, theirs in zip((w1, w2, w3), reference.nets.weights(i)):
             torch.testing.assert_close(ours, theirs, rtol=1e-3, atol=1e-3)
         target_w3 = stacked.nets.layers(stacked.nets.target)[4][i]
-        torch.testing.assert_close(target_w3, reference.target[i][4].weight.detach().T, rtol=1e-3, atol=1e-3)
+        torch.testing.assert_close(target_w3, reference.nets.target[i][4].weight.detach().T, rtol=1e-3, atol=1e-3)
 
 
 def test_agents_learn_independently():

@@ -3,7 +3,7 @@
 Every agent has its own networks ``in -> hidden -> ReLU -> hidden -> ReLU ->
 n_actions`` (the report: hidden = 24), its own replay memory and its own
 optimiser state; nothing is shared. :meth:`DQNLearner._episode` is the
-algorithm, one episode top to bottom: act epsilon-greedy, store the
+algorithm, one function that reads top to bottom: act epsilon-greedy, store the
 transition, sample a minibatch, targets from the target network, one gradient
 step, and every ``target_sync`` (C) steps the target network copies the
 policy network. The networks sit behind a small interface
@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from contextlib import contextmanager
 from dataclasses import dataclass
+from itertools import chain
 from pathlib import Path
 from typing import Literal
 
@@ -110,9 +111,10 @@ class DQNLearner(IndependentLearner):
                                   self._torch_seed)
         self.memory = ReplayMemory(n, config.memory, self.n_in)
         self._minibatch = Minibatch(n, config.batch_size, self.n_in)
-        self._pending = np.zeros(n, dtype=bool)
-        """The agents with a transition stored since their last learning step."""
         self._everyone = np.arange(n)
+        self._gradient_slices = ([slice(j, j + 1) for j in range(config.batch_size)] if config.per_sample
+                                 else [slice(None)])
+        """The parts of a minibatch that each take one gradient step: all of it, or (per_sample) each experience."""
 
     def _vector(self, observation) -> np.ndarray:
         return np.asarray(observation, dtype=np.float32).reshape(self.n_in)
@@ -120,32 +122,47 @@ class DQNLearner(IndependentLearner):
     def _greedy(self, i: int, observation, rng: np.random.Generator) -> int:
         return int(self.nets.q_values(i, self._vector(observation)).argmax())
 
-    def _transition(self, i, obs, action, reward, next_obs, terminal) -> None:
-        self.memory.add(i, self._vector(obs), action, reward, self._vector(next_obs), terminal)
-        self._pending[i] = True
-
     def _episode(self, seed: int | None) -> EpisodeStats:
-        """One training episode of the report's Algorithm 2; every agent i has its own Q_i, Q'_i and D_i.
+        """One episode of the report's Algorithm 2; every agent i has its own Q_i, Q'_i and D_i.
 
-        Agent i's gradient step needs only to be taken before its next action
-        (no other agent touches its networks, memory or generator), so the
-        steps of every agent with a new transition are taken together
-        (:meth:`_flush`): just before the first of them acts again, and at the
-        end of the episode; the results are those of one agent at a time.
+        Agent i's learning from a stored transition must only be done before its
+        next action (nothing else touches its networks, memory or generator), so
+        the learning of every agent with a new transition is done together: just
+        before the first of them acts again, and at the end of the episode (the
+        ``None`` turn). The results are those of one agent at a time.
         """
-        env, index, starts, pending = self.env, self._index, self._action_start, self._pending
+        env, nets, memory, config, rngs = self.env, self.nets, self.memory, self.config, self._rngs
+        stats, new = EpisodeStats(self.agents), np.zeros(len(self.agents), dtype=bool)
+        last_obs, last_action = [None] * len(self.agents), [-1] * len(self.agents)
         env.reset(seed=seed)
-        stats = EpisodeStats(self.agents)
-        last_obs: list = [None] * len(self.agents)
-        last_action = [-1] * len(self.agents)
-        for agent in env.agent_iter():
+        for agent in chain(env.agent_iter(), [None]):
+            i = self._index.get(agent)
+            if agent is None or new[i]:  # learn from the transitions stored since the agents' last actions
+                learning = new & (memory.size >= config.learning_starts)
+                if learners := np.count_nonzero(learning):
+                    agents, mask = ((self._everyone, None) if learners == len(new)
+                                    else (np.flatnonzero(learning), learning))
+                    with nets.training():
+                        for _ in range(config.gradient_steps):
+                            # sample a random minibatch of B transitions (s_j, a_j, r_j, s_j+1) from D_i
+                            batch = memory.sample(agents, rngs, self._minibatch, newest=config.combined_replay)
+                            # y_j = r_j if s_j+1 is terminal, else r_j + gamma * max_a' Q'_i(s_j+1, a')
+                            y = nets.targets(batch)
+                            # a gradient descent step on (y_j - Q_i(s_j, a_j))^2: on its mean over the
+                            # minibatch, or (per_sample, the report's literal reading) on each j in turn
+                            for j in self._gradient_slices:
+                                nets.gradient_step(batch.obs[:, j], batch.action[:, j], y[:, j], mask)
+                if np.count_nonzero(sync := new & (memory.added % config.target_sync == 0)):
+                    nets.sync(sync)  # every C steps of agent i: Q'_i = Q_i
+                new.fill(False)
+            if agent is None:
+                return stats
             obs, reward, termination, truncation, info = env.last()  # observe r_t and s_t+1
             stats.observed(agent, reward, termination, truncation, info)
-            i = index[agent]
-            if pending[i]:
-                self._flush()  # learn from the transition stored at agent i's previous turn
-            if last_obs[i] is not None:  # store transition (s_t, a_t, r_t, s_t+1) in D_i
-                self._transition(i, last_obs[i], last_action[i], float(reward), obs, bool(termination))
+            if last_obs[i] is not None:  # store the transition (s_t, a_t, r_t, s_t+1) in D_i
+                memory.add(i, self._vector(last_obs[i]), last_action[i], float(reward), self._vector(obs),
+                           bool(termination))
+                new[i] = True
             if termination or truncation:
                 last_obs[i] = None
                 env.step(None)
@@ -153,34 +170,7 @@ class DQNLearner(IndependentLearner):
             action = self._explore(i, obs)  # with probability epsilon a random a_t, else argmax_a Q_i(s_t, a)
             last_obs[i], last_action[i] = obs, action
             stats.acted(agent)
-            env.step(action + starts[i])
-        self._flush()
-        return stats
-
-    def _flush(self) -> None:
-        """Algorithm 2's learning of every agent with a new transition: minibatch, targets, step, sync."""
-        new, memory, nets, config = self._pending, self.memory, self.nets, self.config
-        learning = new & (memory.size >= config.learning_starts)
-        learners = np.count_nonzero(learning)
-        if learners:
-            mask = None if learners == len(new) else learning.copy()
-            agents = self._everyone if mask is None else np.flatnonzero(learning)
-            with nets.training():
-                for _ in range(config.gradient_steps):
-                    # sample a random minibatch of B transitions (s_j, a_j, r_j, s_j+1) from D_i
-                    batch = memory.sample(agents, self._rngs, self._minibatch, newest=config.combined_replay)
-                    # y_j = r_j if s_j+1 is terminal, else r_j + gamma * max_a' Q'_i(s_j+1, a')
-                    y = nets.targets(batch)
-                    if config.per_sample:  # the report's literal reading: a step on each j in turn
-                        for j in range(config.batch_size):
-                            s, a = batch.obs[:, j:j + 1], batch.action[:, j:j + 1]
-                            nets.gradient_step(s, a, y[:, j:j + 1], mask)
-                    else:  # a gradient descent step on the mean of (y_j - Q_i(s_j, a_j))^2 over the minibatch
-                        nets.gradient_step(batch.obs, batch.action, y, mask)
-        sync = new & (memory.added % config.target_sync == 0)
-        if np.count_nonzero(sync):
-            nets.sync(sync)  # every C steps of agent i: Q'_i = Q_i
-        new.fill(False)
+            env.step(action + self._action_start[i])
 
     @contextmanager
     def _training(self):

@@ -126,9 +126,9 @@ class IndependentLearner:
     ``checkpoint_suffix`` and ``_box_only`` (whether observations must be
     ``Box``), and implement the model hooks ``_greedy(i, obs, rng)``,
     ``_transition(i, obs, action, reward, next_obs, terminal)`` (learn from one
-    completed transition) and ``_flush()`` (learning deferred until an agent's
-    next action, done before it and at the end of every episode), and the
-    checkpoint format (``save`` and the classmethod ``load``).
+    completed transition, used by the AEC loop of :meth:`_episode`; a learner
+    whose algorithm reads better as one loop overrides ``_episode`` instead, as
+    DQN does), and the checkpoint format (``save`` and the classmethod ``load``).
     """
 
     Config = LearnerConfig
@@ -284,7 +284,6 @@ class IndependentLearner:
             last_obs[i], last_action[i] = obs, action
             acted(agent)
             step(action + starts[i])
-        self._flush()
         return stats
 
     def _training(self):

@@ -100,9 +100,6 @@ class QLearner(IndependentLearner):
         target = reward if terminal else reward + self.config.gamma * float(self._row(i, next_obs).max())
         row[action] += self.config.alpha * (target - row[action])
 
-    def _flush(self) -> None:
-        """Q-learning updates at once; nothing is deferred."""
-
     def states_seen(self) -> list[int]:
         """Number of states in each agent's table."""
         return [len(t) for t in self.tables]
