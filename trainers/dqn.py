@@ -39,7 +39,13 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import setting
-from warehouse_rl.checkpoints import UNREADABLE, CheckpointError, check_checkpoint_path
+from warehouse_rl.checkpoints import (
+    UNREADABLE,
+    CheckpointError,
+    check_checkpoint_path,
+    common_state,
+    from_common_state,
+)
 from warehouse_rl.common import EpisodeStats
 from warehouse_rl.files import atomic_file
 from warehouse_rl.independent import IndependentLearner, LearnerConfig
@@ -191,7 +197,7 @@ class DQNLearner(IndependentLearner):
         import torch
 
         with atomic_file(path) as f:
-            torch.save({"common": self._common_state(), "nets": self.nets.state_dict(),
+            torch.save({"common": common_state(self), "nets": self.nets.state_dict(),
                         "memory": self.memory.state_dict()}, f)
 
     @classmethod
@@ -204,7 +210,7 @@ class DQNLearner(IndependentLearner):
             state = torch.load(path, weights_only=True)
             if not isinstance(state, dict) or not {"common", "nets", "memory"} <= state.keys():
                 raise KeyError("common, nets, memory")
-            learner = cls._from_common_state(state["common"], env, path)
+            learner = from_common_state(cls, state["common"], env, path)
             learner.nets.load_state_dict(state["nets"])
             learner.memory.load_state_dict(state["memory"])
         except CheckpointError as err:

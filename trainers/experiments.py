@@ -1,35 +1,28 @@
-"""Many training runs in parallel processes, with one progress bar over all their episodes.
+"""Training runs described as data: a :class:`RunSpec`, its folder, and :func:`run_one`, which does one run.
 
 ``warehouse-rl reproduce``, ``warehouse-rl sweep`` and the scaling study
-describe each run as a :class:`RunSpec` and hand the list to :func:`run_all`.
-Each run trains one learner from ``warehouse_rl.registry`` with its own seed, logs
-every episode to ``<out>/episodes.csv`` and ends with a greedy evaluation.
-Workers are started with ``spawn`` and one torch thread each, so ``jobs``
-processes use ``jobs`` cores.
+describe each run as a :class:`RunSpec`, check the folders with
+:func:`claim_folders` and hand the list to :func:`warehouse_rl.pool.run_all`.
+Each run trains one learner from ``warehouse_rl.registry`` with its own seed,
+logs every episode to ``<out>/episodes.csv`` and ends with a greedy
+evaluation.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
-import multiprocessing
-import sys
 import time
-from collections.abc import Sequence
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from warehouse_env.config import WarehouseConfig
-from warehouse_env.validation import check_int
 from warehouse_rl.analysis import episodes_to_reach, last_window_means
 from warehouse_rl.common import read_log, require
 from warehouse_rl.files import write_text
 from warehouse_rl.runs import (
     DEFAULT_CHECKPOINT_EVERY,
-    Stopped,
-    StopRequest,
     existing,
     remove,
     resume_learner,
@@ -111,29 +104,24 @@ def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return found
 
 
-_stop_event = None
-"""Set by the parent process to ask every worker to stop after its current episode."""
-_stop_request: StopRequest | None = None
-"""SIGINT/SIGTERM in a worker: stop after the current episode (twice: at once)."""
+def _never() -> bool:
+    return False
 
 
-def _should_stop() -> bool:
-    return (_stop_event is not None and _stop_event.is_set()) or (
-        _stop_request is not None and _stop_request.requested)
-
-
-def run_one(spec: RunSpec, resume: bool = False) -> dict | None:
+def run_one(spec: RunSpec, resume: bool = False, should_stop: Callable[[], bool] = _never) -> dict | None:
     """Train and evaluate one run; return its seed, episodes trained, last-window means, greedy rows,
     wall-clock and CPU seconds; None when it was asked to stop first (its checkpoint then matches its log).
 
     ``last`` is ``{agent: {metric: mean over the last window}}``; ``greedy`` the
     rows of :meth:`evaluate` (one per agent and evaluation episode).
     ``resume``: continue from the checkpoint in the run's folder, if any.
+    ``should_stop()``: asked before the run and after every episode (a worker
+    of :func:`warehouse_rl.pool.run_all` asks whether it was told to stop).
     """
     from warehouse_env import env as make_env
     from warehouse_rl.registry import ALGORITHMS
 
-    if _should_stop():
+    if should_stop():
         return None
     start, cpu = time.perf_counter(), time.process_time()
     cls = ALGORITHMS[spec.algorithm]
@@ -154,7 +142,7 @@ def run_one(spec: RunSpec, resume: bool = False) -> dict | None:
         end = spec.episodes if spec.stop_at is None else \
             min((learner.episodes_done // spec.chunk + 1) * spec.chunk, spec.episodes)
         if not train_to(learner, end, checkpoint=checkpoint, log=spec.log, checkpoint_every=spec.checkpoint_every,
-                        should_stop=_should_stop):
+                        should_stop=should_stop):
             return None
     greedy = learner.evaluate(episodes=spec.eval_episodes)
     result = {
@@ -218,95 +206,3 @@ def claim_folders(specs: Sequence[RunSpec], *, root: Path, outputs: Sequence[str
         elif spec.result_file.exists() and finished_result(spec) is None:
             raise ValueError(f"--resume: {spec.out} holds the result of a run of other settings: run the command "
                              "with the settings it had, --force to replace it, or another --out")
-
-
-def _init_worker(stop_event) -> None:
-    """One torch thread per worker process (when torch is installed); stop on the parent's word or a signal."""
-    global _stop_event, _stop_request
-    _stop_event = stop_event
-    _stop_request = StopRequest(message=None).__enter__()
-    try:
-        torch = importlib.import_module("torch")
-    except ModuleNotFoundError:
-        return
-    torch.set_num_threads(1)
-
-
-def _logged_episodes(spec: RunSpec) -> int:
-    """Episodes written so far to a run's log (its header and one row per agent each)."""
-    try:
-        with spec.log.open("rb") as f:
-            lines = sum(1 for _ in f)
-    except FileNotFoundError:
-        return 0
-    return min(max(lines - 1, 0) // spec.env_config.n_robots, spec.episodes)
-
-
-def check_jobs(jobs) -> int:
-    """``jobs`` (the number of processes) as an int >= 1, or a clear error."""
-    return check_int("jobs", jobs, minimum=1)
-
-
-def run_all(
-    specs: Sequence[RunSpec], *, jobs: int = 2, progress: bool = True, desc: str = "training",
-    resume: bool = False,
-) -> list[dict]:
-    """Run every spec in ``jobs`` worker processes; return the results in the order of ``specs``.
-
-    The progress bar counts the episodes logged by all runs. The first run to
-    fail stops the others and re-raises its error. ``resume``: a run whose
-    folder holds the ``result.json`` of the same spec is not run again, and an
-    unfinished one continues from its checkpoint. Ctrl-C (or SIGTERM) stops
-    every run after its current episode with a checkpoint that matches its
-    log, then raises ``KeyboardInterrupt``; a second Ctrl-C stops at once.
-    Check the folders with :func:`claim_folders` first.
-    """
-    from tqdm.auto import tqdm
-
-    check_jobs(jobs)
-    if not specs:
-        raise ValueError("no runs to do: give at least one case, seed or grid point")
-    names = [Path(s.out).resolve() for s in specs]
-    if len(set(names)) != len(names):
-        raise ValueError("two runs share an output folder; give each run its own `out`")
-    for spec in specs:
-        Path(spec.out).mkdir(parents=True, exist_ok=True)
-    results: list[dict | None] = [finished_result(s) if resume else None for s in specs]
-    todo = [k for k, r in enumerate(results) if r is None]
-    context = multiprocessing.get_context("spawn")
-    stop = context.Event()
-    total = sum(s.episodes for s in specs)
-    with (
-        StopRequest(message=None) as parent_stop,
-        ProcessPoolExecutor(max_workers=max(1, min(jobs, len(todo))), mp_context=context,
-                            initializer=_init_worker, initargs=(stop,)) as pool,
-        tqdm(total=total, unit="ep", desc=desc, disable=not progress, smoothing=0.05) as bar,
-    ):
-        futures = {pool.submit(run_one, specs[k], resume): k for k in todo}
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=1.0, return_when=FIRST_EXCEPTION)
-            if parent_stop.requested and not stop.is_set():
-                stop.set()
-                for future in pending:
-                    future.cancel()
-                bar.write("stopping: every run ends its current episode and saves its checkpoint "
-                          "(Ctrl-C again to stop at once)")
-            for future in done:
-                if future.cancelled():
-                    continue
-                if future.exception() is not None:
-                    stop.set()
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise future.exception()
-                results[futures[future]] = future.result()
-            logged = sum(
-                s.episodes if results[k] is not None else _logged_episodes(s) for k, s in enumerate(specs)
-            )
-            bar.update(max(0, logged - bar.n))
-    if stop.is_set() or None in results:
-        finished = sum(r is not None for r in results)
-        print(f"stopped: {finished} of {len(specs)} runs finished, the others saved a checkpoint that matches "
-              "their log; run the same command with --resume to continue", file=sys.stderr)
-        raise Stopped
-    return results

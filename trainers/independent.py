@@ -36,7 +36,6 @@ learner, move the stream on as they would for any env.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections import deque
 from collections.abc import Callable, Mapping
@@ -46,11 +45,11 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from gymnasium import spaces
 
 from warehouse_env.validation import check_choice, check_dataclass, check_int, check_number, setting
 from warehouse_rl.checkpoints import CHECKPOINT_FORMAT, UNREADABLE, CheckpointError, check_checkpoint_path
 from warehouse_rl.common import EpisodeLog, EpisodeStats, tensorboard_writer
+from warehouse_rl.env_checks import check_aec_env
 
 __all__ = ["CHECKPOINT_FORMAT", "UNREADABLE", "CheckpointError", "IndependentLearner", "LearnerConfig",
            "check_aec_env", "check_checkpoint_path", "check_choice", "check_int", "check_number"]
@@ -87,35 +86,6 @@ class LearnerConfig:
             raise ValueError(
                 f"epsilon_min={self.epsilon_min} is above epsilon_start={self.epsilon_start}; "
                 "the floor must not exceed the initial exploration rate"
-            )
-
-
-def check_aec_env(env, *, box_only: bool) -> None:
-    """Check that ``env`` is a PettingZoo AEC env with discrete actions (and Box observations)."""
-    missing = [m for m in ("reset", "agent_iter", "last", "step", "action_space", "observation_space")
-               if not callable(getattr(env, m, None))]
-    if missing or not hasattr(env, "possible_agents"):
-        raise TypeError(
-            f"expected a PettingZoo AEC env (with possible_agents, reset, agent_iter, last, step), "
-            f"got {type(env).__name__} lacking {missing or ['possible_agents']}; for a parallel env "
-            "use pettingzoo.utils.parallel_to_aec, for ours warehouse_env.env(...)"
-        )
-    if not env.possible_agents:
-        raise ValueError("the env has no agents (possible_agents is empty)")
-    for agent in env.possible_agents:
-        action_space = env.action_space(agent)
-        if not isinstance(action_space, spaces.Discrete):
-            raise TypeError(
-                f"{agent}'s action space is {action_space}: independent Q-learning and DQN need "
-                "gymnasium.spaces.Discrete actions"
-            )
-        obs_space = env.observation_space(agent)
-        allowed = (spaces.Box,) if box_only else (spaces.Box, spaces.Discrete, spaces.MultiDiscrete)
-        if not isinstance(obs_space, allowed):
-            raise TypeError(
-                f"{agent}'s observation space is {obs_space}: this learner needs "
-                f"{' or '.join(s.__name__ for s in allowed)} observations (a Dict space, e.g. with an "
-                "action mask, is not supported)"
             )
 
 
@@ -319,41 +289,3 @@ class IndependentLearner:
                 env.step(self._greedy(i, obs, self._eval_rng) + self._action_start[i])
             rows.extend(stats.rows(episode))
         return rows
-
-    # ------------------------------------------------------------- checkpoint
-    def _common_state(self) -> dict:
-        """Everything but the models: config, seed, counters, epsilons, the learner's generator states."""
-        return {
-            "format": CHECKPOINT_FORMAT,
-            "algorithm": self.algorithm,
-            "agents": list(self.agents),
-            "config": json.dumps(dataclasses.asdict(self.config)),
-            "seed": self.seed,
-            "episodes_done": self.episodes_done,
-            "epsilon": self.epsilon.tolist(),
-            "steps": self.steps.tolist(),
-            "rng": json.dumps([r.bit_generator.state for r in self._rngs]),
-        }
-
-    @classmethod
-    def _from_common_state(cls, state: dict, env, path: Path):
-        """Rebuild a learner (models not yet loaded) from :meth:`_common_state`, checking it fits ``env``."""
-        if state.get("format") != CHECKPOINT_FORMAT or state.get("algorithm") != cls.algorithm:
-            raise CheckpointError(
-                f"{path} is not a {cls.algorithm} checkpoint of warehouse-rl (found format="
-                f"{state.get('format')!r}, algorithm={state.get('algorithm')!r}); use the learner "
-                "class that wrote it (warehouse_rl.registry.ALGORITHMS)"
-            )
-        config = cls.Config(**json.loads(state["config"]))
-        learner = cls(env, config, seed=int(state["seed"]))
-        if list(state["agents"]) != learner.agents:
-            raise CheckpointError(
-                f"{path} was trained on agents {list(state['agents'])}, but the env has "
-                f"{learner.agents}; load it with the env it was trained on"
-            )
-        learner.episodes_done = int(state["episodes_done"])
-        learner.epsilon[:] = np.asarray(state["epsilon"], dtype=np.float64)
-        learner.steps[:] = np.asarray(state["steps"], dtype=np.int64)
-        for rng, rng_state in zip(learner._rngs, json.loads(state["rng"])):
-            rng.bit_generator.state = rng_state
-        return learner

@@ -22,7 +22,13 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import setting
-from warehouse_rl.checkpoints import UNREADABLE, CheckpointError, check_checkpoint_path
+from warehouse_rl.checkpoints import (
+    UNREADABLE,
+    CheckpointError,
+    check_checkpoint_path,
+    common_state,
+    from_common_state,
+)
 from warehouse_rl.files import atomic_file
 from warehouse_rl.independent import IndependentLearner, LearnerConfig
 
@@ -107,7 +113,7 @@ class QLearner(IndependentLearner):
     # ------------------------------------------------------------- checkpoint
     def save(self, path: str | Path) -> None:
         """Write a ``.npz`` checkpoint (atomically): tables, epsilons, counters, generator states, config."""
-        arrays = {"meta": np.array(json.dumps(self._common_state()))}
+        arrays = {"meta": np.array(json.dumps(common_state(self)))}
         for i, table in enumerate(self.tables):
             keys = list(table)
             width = len(keys[0]) if keys else 0
@@ -124,7 +130,7 @@ class QLearner(IndependentLearner):
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
             state = json.loads(str(arrays["meta"]))
-            learner = cls._from_common_state(state, env, path)
+            learner = from_common_state(cls, state, env, path)
             for i in range(len(learner.agents)):
                 keys, values = arrays[f"keys_{i}"], arrays[f"values_{i}"]
                 learner.tables[i] = {k.tobytes(): v.copy() for k, v in zip(keys, values)}

@@ -26,7 +26,8 @@ from warehouse_env.config import paper_case
 from warehouse_env.report import CASE_NUMBERS, check_cases
 from warehouse_rl.analysis import CASE_ALGORITHMS
 from warehouse_rl.commands.options import DEFAULT_SEEDS, add_run_options, check_run_options, parse_int_list
-from warehouse_rl.experiments import RunSpec, claim_folders, run_all
+from warehouse_rl.experiments import RunSpec, claim_folders
+from warehouse_rl.pool import run_all
 from warehouse_rl.presets import (
     PRESETS,
     learner_config,

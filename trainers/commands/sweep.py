@@ -27,8 +27,9 @@ from warehouse_env.report import CASE_NUMBERS, case_help
 from warehouse_env.validation import parse_bool
 from warehouse_rl.analysis import optimum_returns, pyplot, reached_optimum, spread
 from warehouse_rl.commands.options import add_run_options, check_run_options
-from warehouse_rl.experiments import RunSpec, claim_folders, run_all
+from warehouse_rl.experiments import RunSpec, claim_folders
 from warehouse_rl.files import atomic_file, save_figure, write_text
+from warehouse_rl.pool import run_all
 from warehouse_rl.presets import learner_config, preset_observation
 
 GOAL_FRACTION = 8.1 / 8.3
