@@ -50,6 +50,7 @@ from warehouse_env.validation import check_choice, check_dataclass, check_int, c
 from warehouse_rl.checkpoints import CHECKPOINT_FORMAT, UNREADABLE, CheckpointError, check_checkpoint_path
 from warehouse_rl.common import EpisodeLog, EpisodeStats, tensorboard_writer
 from warehouse_rl.env_checks import check_aec_env
+from warehouse_rl.progress import LatestLengths, StepBar
 
 __all__ = ["CHECKPOINT_FORMAT", "UNREADABLE", "CheckpointError", "IndependentLearner", "LearnerConfig",
            "check_aec_env", "check_checkpoint_path", "check_choice", "check_int", "check_number"]
@@ -174,8 +175,11 @@ class IndependentLearner:
 
         ``log``: path of an ``episodes.csv`` (one row per episode and agent,
         columns ``warehouse_rl.common.COLUMNS``), appended to when this learner has
-        trained before. ``progress``: a tqdm bar with the mean return over the
-        last 100 episodes and the mean epsilon. ``tensorboard``: a directory
+        trained before. ``progress``: a tqdm bar in robot-steps (the robots'
+        actions), its total re-estimated after every episode as the steps done
+        plus the episodes left times the mean length of the latest 10 episodes
+        (:mod:`warehouse_rl.progress`), showing the episodes done, the mean
+        return over the last 100 episodes and the mean epsilon. ``tensorboard``: a directory
         for TensorBoard scalars (needs the ``tensorboard`` package).
         ``callback(learner) -> bool``: called after each episode, once its rows
         are logged; a checkpoint saved there continues exactly; True stops
@@ -183,16 +187,15 @@ class IndependentLearner:
         """
         check_int("episodes", episodes, minimum=0)
         writer = tensorboard_writer(tensorboard)
-        from tqdm.auto import tqdm
-
         recent: deque[float] = deque(maxlen=100 * len(self.agents))
         csv_log = EpisodeLog(log, append=self.episodes_done > 0) if log is not None else None
-        bar = tqdm(total=episodes, desc=f"{self.algorithm} training", unit="ep", disable=not progress)
+        bar = StepBar(episodes, desc=f"{self.algorithm} training", disable=not progress)
+        lengths, steps, postfix = LatestLengths(), 0, ""
         try:
             if self.episodes_done and not self._env_in_sync:
                 self._replay_resets()
             with self._training():
-                for _ in range(episodes):
+                for done in range(1, episodes + 1):
                     greedy_after = self.config.greedy_after
                     self._exploring = float(greedy_after == 0 or self.episodes_done < greedy_after)
                     self._env_in_sync = False  # until the episode is done (an interrupted one is replayed)
@@ -209,10 +212,11 @@ class IndependentLearner:
                         for r in rows:
                             for key in ("return", "moves", "collisions", "delivered"):
                                 writer.add_scalar(f"{r['agent']}/{key}", r[key], r["episode"])
-                    bar.update(1)
-                    if self.episodes_done % 10 == 0 or bar.n == episodes:
-                        bar.set_postfix(mean_return=f"{np.mean(recent):.2f}",
-                                        epsilon=f"{self.epsilon.mean():.3f}", refresh=False)
+                    if progress:
+                        steps += lengths.add(sum(r["moves"] for r in rows))
+                        if self.episodes_done % 10 == 0 or done == episodes:
+                            postfix = f"mean_return={np.mean(recent):.2f}, epsilon={self.epsilon.mean():.3f}"
+                        bar.show(steps, done, lengths.left(episodes - done), postfix)
                     if callback is not None and callback(self):
                         break
         finally:

@@ -12,13 +12,16 @@ from __future__ import annotations
 
 import importlib
 import multiprocessing
+import os
 import sys
 from collections.abc import Sequence
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from warehouse_env.validation import check_int
+from warehouse_rl.common import COLUMNS
 from warehouse_rl.experiments import RunSpec, finished_result, run_one
+from warehouse_rl.progress import LatestLengths, StepBar
 from warehouse_rl.runs import Stopped, StopRequest
 
 _stop_event = None
@@ -44,19 +47,80 @@ def _init_worker(stop_event) -> None:
     torch.set_num_threads(1)
 
 
+_MOVES = COLUMNS.index("moves")
+
+
 def _work(spec: RunSpec, resume: bool) -> dict | None:
     """A worker's run: :func:`run_one`, stopping when the parent or a signal says so."""
     return run_one(spec, resume, should_stop=_should_stop)
 
 
-def _logged_episodes(spec: RunSpec) -> int:
-    """Episodes written so far to a run's log (its header and one row per agent each)."""
-    try:
-        with spec.log.open("rb") as f:
-            lines = sum(1 for _ in f)
-    except FileNotFoundError:
-        return 0
-    return min(max(lines - 1, 0) // spec.env_config.n_robots, spec.episodes)
+class LoggedSteps:
+    """The episodes and robot-steps (the sum of ``moves``) that a run's ``episodes.csv`` holds so far.
+
+    Each :meth:`read` reads only what was appended since the last one (the
+    whole log again when it was replaced, as a resumed run's cut-back log is);
+    an episode counts once the rows of all its robots are in, and only the
+    run's first ``spec.episodes`` count.
+    """
+
+    def __init__(self, spec: RunSpec):
+        self.path, self.robots, self.episodes_planned = spec.log, spec.env_config.n_robots, spec.episodes
+        self._start(None)
+
+    def _start(self, inode: int | None) -> None:
+        self._inode, self._offset, self._header, self._moves = inode, 0, True, []
+        self.episodes, self.steps, self.latest = 0, 0, LatestLengths()
+
+    def read(self) -> None:
+        try:
+            with self.path.open("rb") as f:
+                stat = os.fstat(f.fileno())
+                if stat.st_ino != self._inode or stat.st_size < self._offset:
+                    self._start(stat.st_ino)
+                f.seek(self._offset)
+                data = f.read()
+        except FileNotFoundError:
+            self._start(None)
+            return
+        data = data[: data.rfind(b"\n") + 1]  # a line still being written waits for the next read
+        self._offset += len(data)
+        for line in data.splitlines():
+            if self._header:
+                self._header = False
+                continue
+            self._moves.append(int(line.split(b",")[_MOVES]))
+            if len(self._moves) == self.robots:
+                if self.episodes < self.episodes_planned:
+                    self.episodes += 1
+                    self.steps += self.latest.add(sum(self._moves))
+                self._moves.clear()
+
+    def finish(self) -> None:
+        """The run is over (perhaps early, at its ``stop_at``): read its log a last time; no episode is left."""
+        self.read()
+        self.episodes_planned = self.episodes
+
+    def steps_left(self, per_robot: float | None) -> float | None:
+        """Robot-steps of the episodes left at the length of the run's latest; ``per_robot`` (steps per
+        robot and episode of the other runs' latest) for a run without an episode yet."""
+        left = self.episodes_planned - self.episodes
+        if left > 0 and self.latest.mean() is None:
+            return None if per_robot is None else left * per_robot * self.robots
+        return self.latest.left(left)
+
+
+def steps_left(runs: Sequence[LoggedSteps]) -> float | None:
+    """The robot-steps the runs have left, estimated from each run's latest episodes (None: no episode yet)."""
+    lengths = [r.latest.mean() / r.robots for r in runs if r.latest.mean() is not None]
+    per_robot = sum(lengths) / len(lengths) if lengths else None
+    left = [r.steps_left(per_robot) for r in runs]
+    return None if None in left else sum(left)
+
+
+def _show(bar: StepBar, runs: Sequence[LoggedSteps]) -> None:
+    bar.episodes = sum(r.episodes_planned for r in runs)
+    bar.show(sum(r.steps for r in runs), sum(r.episodes for r in runs), steps_left(runs))
 
 
 def check_jobs(jobs) -> int:
@@ -70,7 +134,11 @@ def run_all(
 ) -> list[dict]:
     """Run every spec in ``jobs`` worker processes; return the results in the order of ``specs``.
 
-    The progress bar counts the episodes logged by all runs. The first run to
+    The progress bar counts the robot-steps logged by all runs, its total
+    re-estimated at every poll of their logs as the steps done plus, for each
+    run, its episodes left times the mean length of its latest 10 episodes (a
+    run not started yet: the other runs' latest length per robot); its postfix
+    shows the episodes done (:mod:`warehouse_rl.progress`). The first run to
     fail stops the others and re-raises its error. ``resume``: a run whose
     folder holds the ``result.json`` of the same spec is not run again, and an
     unfinished one continues from its checkpoint. Ctrl-C (or SIGTERM) stops
@@ -78,8 +146,6 @@ def run_all(
     log, then raises ``KeyboardInterrupt``; a second Ctrl-C stops at once.
     Check the folders with :func:`warehouse_rl.experiments.claim_folders` first.
     """
-    from tqdm.auto import tqdm
-
     check_jobs(jobs)
     if not specs:
         raise ValueError("no runs to do: give at least one case, seed or grid point")
@@ -92,12 +158,18 @@ def run_all(
     todo = [k for k, r in enumerate(results) if r is None]
     context = multiprocessing.get_context("spawn")
     stop = context.Event()
-    total = sum(s.episodes for s in specs)
+    runs = [LoggedSteps(s) for s in specs]
+    for run, result in zip(runs, results):
+        if result is None:
+            run.read()
+        else:
+            run.finish()
     with (
         StopRequest(message=None) as parent_stop,
         ProcessPoolExecutor(max_workers=max(1, min(jobs, len(todo))), mp_context=context,
                             initializer=_init_worker, initargs=(stop,)) as pool,
-        tqdm(total=total, unit="ep", desc=desc, disable=not progress, smoothing=0.05) as bar,
+        StepBar(sum(s.episodes for s in specs), desc=desc, disable=not progress, smoothing=0.05,
+                initial=sum(r.steps for r in runs)) as bar,
     ):
         futures = {pool.submit(_work, specs[k], resume): k for k in todo}
         pending = set(futures)
@@ -117,10 +189,12 @@ def run_all(
                     pool.shutdown(wait=False, cancel_futures=True)
                     raise future.exception()
                 results[futures[future]] = future.result()
-            logged = sum(
-                s.episodes if results[k] is not None else _logged_episodes(s) for k, s in enumerate(specs)
-            )
-            bar.update(max(0, logged - bar.n))
+                runs[futures[future]].finish()
+            if progress:
+                for run, result in zip(runs, results):
+                    if result is None:
+                        run.read()
+                _show(bar, runs)
     if stop.is_set() or None in results:
         finished = sum(r is not None for r in results)
         print(f"stopped: {finished} of {len(specs)} runs finished, the others saved a checkpoint that matches "
