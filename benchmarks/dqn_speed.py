@@ -30,7 +30,7 @@ import gymnasium
 import numpy as np
 
 import warehouse_env
-from warehouse_rl.dqn import DQNConfig, DQNLearner
+from warehouse_rl.algorithms.dqn import DQNConfig, DQNLearner
 
 SETTINGS = {"batch_size": 32, "learning_starts": 32, "memory": 10_000, "target_sync": 50, "alpha": 1e-3,
             "gamma": 0.9}

@@ -41,14 +41,14 @@ from pathlib import Path
 import numpy as np
 
 from warehouse_env.config import paper_case
-from warehouse_rl.analysis import CASE_ALGORITHMS, METRICS, REPORT_TABLE_IV, last_window_means
 from warehouse_rl.commands.options import parse_int_list
 from warehouse_rl.common import read_log
-from warehouse_rl.experiments import RunSpec, claim_folders
+from warehouse_rl.experiments.analysis import CASE_ALGORITHMS, METRICS, REPORT_TABLE_IV, last_window_means
+from warehouse_rl.experiments.pool import run_all
+from warehouse_rl.experiments.presets import learner_config
+from warehouse_rl.experiments.runner import RunSpec, claim_folders
+from warehouse_rl.experiments.runs import Stopped
 from warehouse_rl.files import write_text
-from warehouse_rl.pool import run_all
-from warehouse_rl.presets import learner_config
-from warehouse_rl.runs import Stopped
 
 NO_LIMIT = 10_000_000
 """``max_cycles`` of "no episode limit": far beyond any episode of 1000 that ends."""

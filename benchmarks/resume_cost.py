@@ -2,7 +2,7 @@
 
 A resumed learner puts the env's stream where training left it through the
 AEC API only (``reset(seed=seed)``, then ``reset()`` until ``episodes_done``
-resets are done; see ``warehouse_rl.independent``). This script trains a
+resets are done; see ``warehouse_rl.algorithms.independent``). This script trains a
 learner ``--episodes`` episodes on the report's case 5 with a new random map
 every episode (``random_maps=0.2``, the case that draws from the env's stream
 at every reset), saves it, loads it on a fresh env, and times the replay
@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import warehouse_env
-from warehouse_rl.registry import ALGORITHMS, learner_class
+from warehouse_rl.experiments.registry import ALGORITHMS, learner_class
 
 
 def measure(algo: str, episodes: int, seed: int = 0) -> dict:

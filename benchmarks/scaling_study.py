@@ -34,13 +34,13 @@ import time
 from pathlib import Path
 
 from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig
-from warehouse_rl.analysis import episodes_to_reach, optimum_returns, pyplot
 from warehouse_rl.commands.options import parse_int_list
 from warehouse_rl.common import read_log
-from warehouse_rl.experiments import RunSpec, claim_folders
+from warehouse_rl.experiments.analysis import episodes_to_reach, optimum_returns, pyplot
+from warehouse_rl.experiments.pool import run_all
+from warehouse_rl.experiments.presets import learner_config, preset_observation
+from warehouse_rl.experiments.runner import RunSpec, claim_folders
 from warehouse_rl.files import atomic_file, save_figure, write_text
-from warehouse_rl.pool import run_all
-from warehouse_rl.presets import learner_config, preset_observation
 
 TARGET = 0.95
 """Share of the optimum the trailing mean reward per robot has to reach."""

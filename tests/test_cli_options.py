@@ -7,10 +7,10 @@ import dataclasses
 from pathlib import Path
 
 from warehouse_env.validation import doc_of
-from warehouse_rl.cli import COMMAND_MODULES, build_parser
+from warehouse_rl.algorithms.dqn import DQNConfig
+from warehouse_rl.algorithms.tabular_q import QConfig
+from warehouse_rl.commands.cli import COMMAND_MODULES, build_parser
 from warehouse_rl.commands.options import field_docs
-from warehouse_rl.dqn import DQNConfig
-from warehouse_rl.tabular_q import QConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 

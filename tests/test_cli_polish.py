@@ -61,7 +61,7 @@ def test_the_summary_says_the_window_it_used(tmp_path):
 
 
 def test_figures_name_the_robots_as_the_env_does(monkeypatch, tmp_path):
-    from warehouse_rl import analysis, comparison
+    from warehouse_rl.experiments import analysis, comparison
 
     rows = [{"agent": f"robot_{i}", "episode": e, "return": float(e + i)} for e in range(1, 121) for i in range(2)]
     legends = []
@@ -79,7 +79,7 @@ def test_figures_name_the_robots_as_the_env_does(monkeypatch, tmp_path):
 
 
 def test_train_offers_the_learners_with_an_episode_budget_and_their_defaults():
-    from warehouse_rl.registry import ALGORITHMS, DEFAULT_EPISODES
+    from warehouse_rl.experiments.registry import ALGORITHMS, DEFAULT_EPISODES
 
     for name in ALGORITHMS:
         assert getattr(ALGORITHMS[name], "episode_budget", True) == (name in DEFAULT_EPISODES), name

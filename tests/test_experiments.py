@@ -12,9 +12,9 @@ import math
 import pytest
 
 from warehouse_env import WarehouseConfig, paper_case
-from warehouse_rl import analysis
-from warehouse_rl.cli import main
+from warehouse_rl.commands.cli import main
 from warehouse_rl.common import EpisodeLog, read_log
+from warehouse_rl.experiments import analysis
 
 
 def write_log(path, returns_by_agent, moves=20, collisions=None):

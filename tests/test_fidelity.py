@@ -7,12 +7,12 @@ import json
 import pytest
 
 import warehouse_env
-from warehouse_rl.analysis import REPORT_TABLE_IV
-from warehouse_rl.cli import build_parser, main
+from warehouse_rl.algorithms.tabular_q import QConfig, QLearner
+from warehouse_rl.commands.cli import build_parser, main
 from warehouse_rl.commands.reproduce import preset_specs, run_plan, shared_runs
 from warehouse_rl.common import read_log
-from warehouse_rl.comparison import side_by_side_markdown
-from warehouse_rl.tabular_q import QConfig, QLearner
+from warehouse_rl.experiments.analysis import REPORT_TABLE_IV
+from warehouse_rl.experiments.comparison import side_by_side_markdown
 
 
 def q_log(tmp_path, name, episodes=4, **fields):

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from warehouse_rl.cli import main
+from warehouse_rl.commands.cli import main
 
 FIXTURES = Path(__file__).parent / "fixtures" / "logs"
 

@@ -38,6 +38,6 @@ def test_nothing_imports_the_folder_name():
 
 
 def test_installed_name_is_the_source_folder():
-    out = subprocess.run([sys.executable, "-c", "import warehouse_rl.cli, sys; print(warehouse_rl.cli.__file__)"],
+    out = subprocess.run([sys.executable, "-c", "import warehouse_rl.commands.cli, sys; print(warehouse_rl.commands.cli.__file__)"],
                          capture_output=True, text=True, check=True, cwd="/")
-    assert Path(out.stdout.strip()) == ROOT / "trainers" / "cli.py"
+    assert Path(out.stdout.strip()) == ROOT / "trainers" / "commands" / "cli.py"

@@ -298,7 +298,7 @@ def test_bad_budget_is_refused():
 
 
 def test_cli_plans_a_case_and_prints_the_optimum(capsys):
-    from warehouse_rl.cli import main
+    from warehouse_rl.commands.cli import main
 
     assert main(["plan", "--case", "2"]) == 0
     out = capsys.readouterr().out
@@ -311,7 +311,7 @@ def test_cli_plans_a_case_and_prints_the_optimum(capsys):
 def test_cli_plans_a_map_file_with_goals_and_writes_a_gif(tmp_path, capsys):
     from PIL import Image
 
-    from warehouse_rl.cli import main
+    from warehouse_rl.commands.cli import main
 
     path = tmp_path / "bay.txt"
     path.write_text(PASSING_BAY)
@@ -326,7 +326,7 @@ def test_cli_plans_a_map_file_with_goals_and_writes_a_gif(tmp_path, capsys):
 
 
 def test_cli_reports_bad_goals_and_a_stuck_map(tmp_path, capsys):
-    from warehouse_rl.cli import main
+    from warehouse_rl.commands.cli import main
 
     path = tmp_path / "corridor.txt"
     path.write_text("A . . B")
@@ -337,7 +337,7 @@ def test_cli_reports_bad_goals_and_a_stuck_map(tmp_path, capsys):
 
 
 def test_cli_labels_an_exhausted_budget(tmp_path, capsys):
-    from warehouse_rl.cli import main
+    from warehouse_rl.commands.cli import main
 
     path = tmp_path / "crowded.txt"
     config = WarehouseConfig.random(10, 10, 12, 0.2, seed=1)

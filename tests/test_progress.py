@@ -8,11 +8,11 @@ import pytest
 import tqdm.auto
 
 from warehouse_env import paper_case
+from warehouse_rl.algorithms.tabular_q import QConfig, QLearner
 from warehouse_rl.common import EpisodeLog, EpisodeStats
-from warehouse_rl.experiments import RunSpec
-from warehouse_rl.pool import LoggedSteps, steps_left
+from warehouse_rl.experiments.pool import LoggedSteps, steps_left
+from warehouse_rl.experiments.runner import RunSpec
 from warehouse_rl.progress import StepBar
-from warehouse_rl.tabular_q import QConfig, QLearner
 
 
 @pytest.fixture

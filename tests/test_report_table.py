@@ -6,8 +6,8 @@ import pytest
 
 from warehouse_env import paper_case
 from warehouse_env.report import CASE_NUMBERS, CASES, check_cases, same_warehouse
-from warehouse_rl import analysis
-from warehouse_rl.cli import build_parser
+from warehouse_rl.commands.cli import build_parser
+from warehouse_rl.experiments import analysis
 
 
 def test_the_table_agrees_with_the_envs_of_the_cases():

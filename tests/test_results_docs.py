@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from warehouse_rl.cli import build_parser
+from warehouse_rl.commands.cli import build_parser
 from warehouse_rl.commands.reproduce import preset_specs, run_plan
-from warehouse_rl.experiments import run_one
+from warehouse_rl.experiments.runner import run_one
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results.md"
 START, END = "<!-- make reproduce: table4.md -->", "<!-- end of table4.md -->"

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import warehouse_env
+from warehouse_rl.algorithms.tabular_q import QLearner
 from warehouse_rl.common import COLUMNS, read_log
+from warehouse_rl.experiments.runs import read_run_config, refuse_existing, train_to, trim_log
 from warehouse_rl.files import atomic_file, write_text
-from warehouse_rl.runs import read_run_config, refuse_existing, train_to, trim_log
-from warehouse_rl.tabular_q import QLearner
 
 
 def test_a_failed_write_leaves_the_previous_file_whole(tmp_path):

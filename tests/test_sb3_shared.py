@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env import VecCheckNan, VecEnv, VecMonitor  # 
 import warehouse_env  # noqa: E402
 from warehouse_env.batch.features import feature_size, idle_features  # noqa: E402
 from warehouse_env.config import WarehouseConfig  # noqa: E402
-from warehouse_rl.cli import main as cli_main  # noqa: E402
+from warehouse_rl.commands.cli import main as cli_main  # noqa: E402
 from warehouse_rl.common import COLUMNS, play_episode, read_log  # noqa: E402
 from warehouse_rl.shared import (  # noqa: E402
     SharedDQNConfig,

@@ -11,11 +11,11 @@ from gymnasium import spaces
 from pettingzoo.utils import BaseWrapper
 
 import warehouse_env
-from warehouse_rl import presets
+from warehouse_rl.algorithms.dqn import DQNConfig, DQNLearner
+from warehouse_rl.algorithms.tabular_q import QConfig, QLearner
 from warehouse_rl.common import COLUMNS, read_log
-from warehouse_rl.dqn import DQNConfig, DQNLearner
-from warehouse_rl.registry import ALGORITHMS
-from warehouse_rl.tabular_q import QConfig, QLearner
+from warehouse_rl.experiments import presets
+from warehouse_rl.experiments.registry import ALGORITHMS
 
 pytest.importorskip("torch")
 

@@ -14,10 +14,10 @@ import pytest
 
 import warehouse_env
 from warehouse_env import paper_case
-from warehouse_rl.cli import build_parser, main
+from warehouse_rl.algorithms.dqn import DQNLearner
+from warehouse_rl.commands.cli import build_parser, main
 from warehouse_rl.common import COLUMNS, read_log
-from warehouse_rl.dqn import DQNLearner
-from warehouse_rl.registry import ALGORITHMS
+from warehouse_rl.experiments.registry import ALGORITHMS
 
 
 def train(out, *extra):

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import warehouse_env
+from warehouse_rl.algorithms.dqn import ADAM_BETAS, ADAM_EPS, DQNConfig, DQNLearner
+from warehouse_rl.algorithms.replay import ReplayMemory
 from warehouse_rl.common import read_log
-from warehouse_rl.dqn import ADAM_BETAS, ADAM_EPS, DQNConfig, DQNLearner
-from warehouse_rl.replay import ReplayMemory
 
 torch = pytest.importorskip("torch")
 
@@ -28,7 +28,7 @@ def three_robot_env():
 
 
 class PerAgentNetworks:
-    """The Q-network interface (``warehouse_rl.q_networks``) the plain way: each agent's own ``nn.Sequential``,
+    """The Q-network interface (``warehouse_rl.algorithms.q_networks``) the plain way: each agent's own ``nn.Sequential``,
     target copy and ``torch.optim``, one agent at a time. Starts from the stacked networks' initial weights."""
 
     def __init__(self, stacked, config, n_in, n_actions):

@@ -9,8 +9,8 @@ from typing import Literal
 import pytest
 
 from warehouse_env.validation import check_dataclass, doc_of, parse_bool, setting
-from warehouse_rl.dqn import DQNConfig
-from warehouse_rl.tabular_q import QConfig
+from warehouse_rl.algorithms.dqn import DQNConfig
+from warehouse_rl.algorithms.tabular_q import QConfig
 
 
 @dataclass(frozen=True, kw_only=True)

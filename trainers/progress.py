@@ -2,7 +2,7 @@
 
 Counting episodes gives a wrong time estimate when episode lengths change (a
 learner's first episodes are long, wandering ones; later ones are short), so
-the bars of ``IndependentLearner.learn`` and of ``warehouse_rl.pool.run_all``
+the bars of ``IndependentLearner.learn`` and of ``warehouse_rl.experiments.pool.run_all``
 count robot-steps (the actions of all robots: the sum of the log's ``moves``)
 and show the episodes done in their postfix (``ep 340/1000``). Their total is
 

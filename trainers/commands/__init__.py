@@ -1,1 +1,1 @@
-"""Sub-commands of ``warehouse-rl``: one module each, registered in ``warehouse_rl.cli``."""
+"""Sub-commands of ``warehouse-rl``: one module each, registered in ``warehouse_rl.commands.cli``."""

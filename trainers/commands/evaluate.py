@@ -20,8 +20,8 @@ def evaluate(args: argparse.Namespace) -> int:
     """Greedy episodes of a trained run, without learning; write their rows to ``--out``."""
     from warehouse_env.validation import check_int
     from warehouse_rl.common import write_log
-    from warehouse_rl.registry import learner_class
-    from warehouse_rl.runs import check_folder, read_run_config, refuse_existing
+    from warehouse_rl.experiments.registry import learner_class
+    from warehouse_rl.experiments.runs import check_folder, read_run_config, refuse_existing
 
     check_int("--episodes", args.episodes, minimum=1)
     run = check_folder(args.run, "--run")

@@ -75,7 +75,7 @@ def _bool_option(text: str) -> bool:
 
 def _learner_configs() -> dict[str, type]:
     """The config class of every registered learner whose extras are installed, by name."""
-    from warehouse_rl.registry import ALGORITHMS
+    from warehouse_rl.experiments.registry import ALGORITHMS
 
     configs = {}
     for name in ALGORITHMS:
@@ -134,7 +134,7 @@ def add_run_options(parser: argparse.ArgumentParser, *, seeds: int | None, out: 
 
     ``several``: ``--preset`` takes a comma-separated list.
     """
-    from warehouse_rl.presets import PRESETS, observation_defaults, preset_help
+    from warehouse_rl.experiments.presets import PRESETS, observation_defaults, preset_help
 
     seeds_help = (f"seeds per run setting (default: {DEFAULT_SEEDS}; with several presets, those of "
                   "MAIN_JOB_SEEDS)" if seeds is None else "seeds per run setting (default: %(default)s)")

@@ -24,16 +24,16 @@ from pathlib import Path
 
 from warehouse_env.config import paper_case
 from warehouse_env.report import CASE_NUMBERS, check_cases
-from warehouse_rl.analysis import CASE_ALGORITHMS
 from warehouse_rl.commands.options import DEFAULT_SEEDS, add_run_options, check_run_options, parse_int_list
-from warehouse_rl.experiments import RunSpec, claim_folders
-from warehouse_rl.pool import run_all
-from warehouse_rl.presets import (
+from warehouse_rl.experiments.analysis import CASE_ALGORITHMS
+from warehouse_rl.experiments.pool import run_all
+from warehouse_rl.experiments.presets import (
     PRESETS,
     learner_config,
     preset_observation,
 )
-from warehouse_rl.summaries import case_summary, tables_only, write_comparison, write_outputs
+from warehouse_rl.experiments.runner import RunSpec, claim_folders
+from warehouse_rl.experiments.summaries import case_summary, tables_only, write_comparison, write_outputs
 
 MAIN_JOB_SEEDS = {preset: {1: 5, 2: 5, 3: 2, 4: 1, 5: 1} for preset in PRESETS}
 """Seeds per preset and case of a several-preset run without ``--seeds``: fewer where a run is long (the
@@ -67,7 +67,7 @@ def run_plan(cases: list[int], trainer: str) -> list[tuple[int, str]]:
 
 
 def parse_presets(text: str) -> list[str]:
-    """``"paper,tuned"`` as ``["paper", "tuned"]``, each a preset of ``warehouse_rl.presets``."""
+    """``"paper,tuned"`` as ``["paper", "tuned"]``, each a preset of ``warehouse_rl.experiments.presets``."""
     names = [part.strip() for part in text.split(",") if part.strip()]
     unknown = [name for name in names if name not in PRESETS]
     if not names or unknown:

@@ -25,12 +25,12 @@ import numpy as np
 from warehouse_env.config import paper_case
 from warehouse_env.report import CASE_NUMBERS, case_help
 from warehouse_env.validation import parse_bool
-from warehouse_rl.analysis import optimum_returns, pyplot, reached_optimum, spread
 from warehouse_rl.commands.options import add_run_options, check_run_options
-from warehouse_rl.experiments import RunSpec, claim_folders
+from warehouse_rl.experiments.analysis import optimum_returns, pyplot, reached_optimum, spread
+from warehouse_rl.experiments.pool import run_all
+from warehouse_rl.experiments.presets import learner_config, preset_observation
+from warehouse_rl.experiments.runner import RunSpec, claim_folders
 from warehouse_rl.files import atomic_file, save_figure, write_text
-from warehouse_rl.pool import run_all
-from warehouse_rl.presets import learner_config, preset_observation
 
 GOAL_FRACTION = 8.1 / 8.3
 """The goal drawn in the plot: a mean reward per agent of at least 8.1 where the optimum is 8.3."""

@@ -10,7 +10,7 @@ and at the end). A folder that already holds a run is refused unless
 
 Every field of the learner's config is an option (``--alpha``, ``--gamma``,
 ...); left out, it takes the value of ``--preset``: ``paper`` is the report's
-Table II, ``tuned`` our measured settings (``warehouse_rl.presets``).
+Table II, ``tuned`` our measured settings (``warehouse_rl.experiments.presets``).
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from warehouse_env.validation import check_int
 from warehouse_rl.commands.helpers import make_env, optimum, summary
 from warehouse_rl.commands.options import CONFIG_FILE, LOG_FILE, add_config_options, config_overrides
 from warehouse_rl.common import require
-from warehouse_rl.runs import DEFAULT_CHECKPOINT_EVERY
+from warehouse_rl.experiments.runs import DEFAULT_CHECKPOINT_EVERY
 
 RUN_DEFAULTS = {"algo": "dqn", "case": 5, "seed": 0, "preset": "paper", "reward_closer": 0.0, "max_cycles": 500}
 """The defaults of the options that ``--resume`` takes from the run instead."""
@@ -32,8 +32,8 @@ RUN_DEFAULTS = {"algo": "dqn", "case": 5, "seed": 0, "preset": "paper", "reward_
 
 def _learner_options(algorithm: str, preset: str, overrides: dict) -> dict:
     """The preset's fields with the command line's on top, checked against the algorithm's config."""
-    from warehouse_rl import presets
-    from warehouse_rl.registry import learner_class
+    from warehouse_rl.experiments import presets
+    from warehouse_rl.experiments.registry import learner_class
 
     known = {f.name for f in dataclasses.fields(learner_class(algorithm).Config)}
     foreign = sorted(set(overrides) - known)
@@ -68,9 +68,8 @@ def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) ->
 def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
     from warehouse_rl.common import read_log, tensorboard_writer_class
-    from warehouse_rl.files import write_text
-    from warehouse_rl.registry import DEFAULT_EPISODES, learner_class
-    from warehouse_rl.runs import (
+    from warehouse_rl.experiments.registry import DEFAULT_EPISODES, learner_class
+    from warehouse_rl.experiments.runs import (
         StopRequest,
         check_folder,
         read_run_config,
@@ -79,6 +78,7 @@ def train(args: argparse.Namespace) -> int:
         resume_learner,
         train_to,
     )
+    from warehouse_rl.files import write_text
 
     require("tqdm")  # the progress bar of every learner: before anything is written
     if args.episodes is not None:
@@ -113,7 +113,7 @@ def train(args: argparse.Namespace) -> int:
         cls = learner_class(args.algo)
         check_int("--seed", args.seed, minimum=0)
         existing = refuse_existing(out, [LOG_FILE, CONFIG_FILE, "checkpoint.*"], force=args.force, resume=False)
-        from warehouse_rl.presets import preset_observation
+        from warehouse_rl.experiments.presets import preset_observation
 
         options = _learner_options(args.algo, args.preset, config_overrides(args))
         args.observation = preset_observation(args.preset, args.algo, args.observation)
@@ -154,8 +154,8 @@ def register(subparsers) -> None:
     """Add the ``train`` sub-command."""
     from warehouse_env.config import OBSERVATION_MODES
     from warehouse_env.report import CASE_NUMBERS, case_help
-    from warehouse_rl.presets import PRESETS, observation_defaults, preset_help
-    from warehouse_rl.registry import DEFAULT_EPISODES
+    from warehouse_rl.experiments.presets import PRESETS, observation_defaults, preset_help
+    from warehouse_rl.experiments.registry import DEFAULT_EPISODES
 
     parser = subparsers.add_parser(
         "train", help="train one learner on one of the report's cases",
@@ -164,7 +164,7 @@ def register(subparsers) -> None:
     parser.add_argument("--case", type=int, choices=CASE_NUMBERS, default=None,
                         help=f"{case_help()} (default: {RUN_DEFAULTS['case']})")
     parser.add_argument("--algo", choices=tuple(DEFAULT_EPISODES), default=None,
-                        help=f"the learner (warehouse_rl.registry): q independent tabular Q-learning, dqn independent "
+                        help=f"the learner (warehouse_rl.experiments.registry): q independent tabular Q-learning, dqn independent "
                              "DQN (docs/trainers.md); the -shared ones train one Stable-Baselines3 policy for all "
                              f"robots (docs/shared_policy.md) (default: {RUN_DEFAULTS['algo']})")
     parser.add_argument("--episodes", type=int, default=None,

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from warehouse_env.batch.features import DISTANCES, Distances
-from warehouse_rl.independent import check_int, check_number
+from warehouse_rl.algorithms.independent import check_int, check_number
 
 __all__ = ["DISTANCES", "Distances", "SharedConfig", "SharedDQNConfig", "SharedPPOConfig"]
 

@@ -32,16 +32,16 @@ from stable_baselines3.common.utils import configure_logger
 
 import warehouse_env
 from warehouse_env.config import WarehouseConfig
-from warehouse_rl.common import EpisodeLog, play_episode
-from warehouse_rl.files import atomic_file
-from warehouse_rl.independent import (
+from warehouse_rl.algorithms.independent import (
     UNREADABLE,
     CheckpointError,
     IndependentLearner,
     check_checkpoint_path,
     check_int,
 )
-from warehouse_rl.registry import DEFAULT_EPISODES
+from warehouse_rl.common import EpisodeLog, play_episode
+from warehouse_rl.experiments.registry import DEFAULT_EPISODES
+from warehouse_rl.files import atomic_file
 from warehouse_rl.shared.config import SharedConfig, SharedDQNConfig, SharedPPOConfig
 from warehouse_rl.shared.features import DeliveryPotential, free_moves, policy_features
 from warehouse_rl.shared.policy import EgocentricExtractor

@@ -4,7 +4,7 @@ Each agent's table maps its observation (the bytes of the observation array)
 to one value per action. A state is added when the agent first meets it,
 with values drawn as ``init`` says (the report: random values). After each
 completed transition ``(s, a, r, s')`` of an agent (see
-``warehouse_rl.independent``):
+``warehouse_rl.algorithms.independent``):
 
     Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))
 
@@ -22,15 +22,15 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import setting
-from warehouse_rl.checkpoints import (
+from warehouse_rl.algorithms.checkpoints import (
     UNREADABLE,
     CheckpointError,
     check_checkpoint_path,
     common_state,
     from_common_state,
 )
+from warehouse_rl.algorithms.independent import IndependentLearner, LearnerConfig
 from warehouse_rl.files import atomic_file
-from warehouse_rl.independent import IndependentLearner, LearnerConfig
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -1,8 +1,8 @@
 """The plain Q-networks of independent DQN: per agent a ``torch.nn`` network, autograd and ``torch.optim``.
 
-The ``"torch"`` backend of :mod:`warehouse_rl.q_networks` (``DQNConfig(backend="torch")``):
+The ``"torch"`` backend of :mod:`warehouse_rl.algorithms.q_networks` (``DQNConfig(backend="torch")``):
 the report's Algorithm 2 written the way a textbook would, one agent at a
-time, as the reference that the stacked backend (:mod:`warehouse_rl.stacked_q`)
+time, as the reference that the stacked backend (:mod:`warehouse_rl.algorithms.stacked_q`)
 is checked against. It starts from the same weights as the stacked backend for
 the same seed, and takes the same steps to float32 rounding; it is several
 times slower.
@@ -16,8 +16,8 @@ import copy
 import numpy as np
 import torch
 
-from warehouse_rl.checkpoints import CheckpointError
-from warehouse_rl.q_networks import ADAM_BETAS, ADAM_EPS, linear_init
+from warehouse_rl.algorithms.checkpoints import CheckpointError
+from warehouse_rl.algorithms.q_networks import ADAM_BETAS, ADAM_EPS, linear_init
 
 
 class TorchQNetworks:

@@ -6,7 +6,7 @@ network and optimiser state (nothing shared between agents), and offers:
 - ``q_values(i, x)``: agent ``i``'s policy-network Q-values of one flat
   float32 observation (numpy in, numpy out), to act;
 - ``targets(batch)``: ``y = r + gamma * (1 - done) * max_a' Q_target(s', a')``
-  ``(n, B)`` of a :class:`warehouse_rl.replay.Minibatch`, from the target networks;
+  ``(n, B)`` of a :class:`warehouse_rl.algorithms.replay.Minibatch`, from the target networks;
 - ``gradient_step(obs, action, y, mask)``: the loss, the mean of
   ``(y - Q(s, a))^2`` over each agent's batch, and one optimiser step of
   every agent in ``mask`` (bool ``(n,)``, None for all);
@@ -16,9 +16,9 @@ network and optimiser state (nothing shared between agents), and offers:
   (the stacked backend's inference mode; nothing for the torch backend);
 - ``state_dict()`` and ``load_state_dict(state)`` for checkpoints.
 
-:data:`BACKENDS` names them: ``"stacked"`` (:mod:`warehouse_rl.stacked_q`, the
+:data:`BACKENDS` names them: ``"stacked"`` (:mod:`warehouse_rl.algorithms.stacked_q`, the
 default: every agent's networks in a few tensors, trained together) and
-``"torch"`` (:mod:`warehouse_rl.torch_q`: ``torch.nn.Linear``, autograd and
+``"torch"`` (:mod:`warehouse_rl.algorithms.torch_q`: ``torch.nn.Linear``, autograd and
 ``torch.optim``, one agent at a time). From the same seed both start from the
 same weights and take the same steps, to float32 rounding.
 """
@@ -31,7 +31,8 @@ ADAM_BETAS = (0.9, 0.999)
 ADAM_EPS = 1e-8
 """Adam's constants (torch's defaults), the same in both backends."""
 
-BACKENDS = {"stacked": "warehouse_rl.stacked_q:StackedQNetworks", "torch": "warehouse_rl.torch_q:TorchQNetworks"}
+BACKENDS = {"stacked": "warehouse_rl.algorithms.stacked_q:StackedQNetworks",
+            "torch": "warehouse_rl.algorithms.torch_q:TorchQNetworks"}
 """Backend name -> ``"module:Class"``, imported when first used (both need torch)."""
 
 

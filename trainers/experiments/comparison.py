@@ -1,7 +1,7 @@
 """Several presets beside the report: the side-by-side Table IV and Figures 4 to 8 of ``reproduce``.
 
 Works on the case summaries that ``warehouse-rl reproduce`` builds per preset
-(see :func:`warehouse_rl.analysis.table_iv_markdown`), so the table and the
+(see :func:`warehouse_rl.experiments.analysis.table_iv_markdown`), so the table and the
 figures can be rebuilt from files without training again.
 """
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from warehouse_rl.analysis import (
+from warehouse_rl.experiments.analysis import (
     METRIC_TITLES,
     METRICS,
     REPORT_TABLE_IV,

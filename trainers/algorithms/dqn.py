@@ -7,10 +7,10 @@ algorithm, one function that reads top to bottom: act epsilon-greedy, store the
 transition, sample a minibatch, targets from the target network, one gradient
 step, and every ``target_sync`` (C) steps the target network copies the
 policy network. The networks sit behind a small interface
-(:mod:`warehouse_rl.q_networks`) with two backends: ``"stacked"`` (the
-default, :mod:`warehouse_rl.stacked_q`: every agent's networks in a few
+(:mod:`warehouse_rl.algorithms.q_networks`) with two backends: ``"stacked"`` (the
+default, :mod:`warehouse_rl.algorithms.stacked_q`: every agent's networks in a few
 tensors, trained together, 5-10 times Stable-Baselines3's speed in
-``benchmarks/dqn_speed.py``) and ``"torch"`` (:mod:`warehouse_rl.torch_q`:
+``benchmarks/dqn_speed.py``) and ``"torch"`` (:mod:`warehouse_rl.algorithms.torch_q`:
 ``torch.nn.Linear``, autograd and ``torch.optim``, one agent at a time).
 
 Update schedule (one gradient step per move, as the report's Algorithm 2):
@@ -39,18 +39,18 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import setting
-from warehouse_rl.checkpoints import (
+from warehouse_rl.algorithms.checkpoints import (
     UNREADABLE,
     CheckpointError,
     check_checkpoint_path,
     common_state,
     from_common_state,
 )
+from warehouse_rl.algorithms.independent import IndependentLearner, LearnerConfig
+from warehouse_rl.algorithms.q_networks import ADAM_BETAS, ADAM_EPS, make_networks
+from warehouse_rl.algorithms.replay import Minibatch, ReplayMemory
 from warehouse_rl.common import EpisodeStats
 from warehouse_rl.files import atomic_file
-from warehouse_rl.independent import IndependentLearner, LearnerConfig
-from warehouse_rl.q_networks import ADAM_BETAS, ADAM_EPS, make_networks
-from warehouse_rl.replay import Minibatch, ReplayMemory
 
 __all__ = ["ADAM_BETAS", "ADAM_EPS", "DQNConfig", "DQNLearner"]
 
@@ -77,7 +77,7 @@ class DQNConfig(LearnerConfig):
         eps 1e-8) or plain ``"sgd"``. The report says "gradient descent step"; its learning rate 0.001 is
         Adam's default.""")
     backend: Literal["stacked", "torch"] = setting("stacked", """How the networks are computed
-        (:mod:`warehouse_rl.q_networks`): ``"stacked"``, every agent's networks in a few tensors trained
+        (:mod:`warehouse_rl.algorithms.q_networks`): ``"stacked"``, every agent's networks in a few tensors trained
         together (fast); ``"torch"``, per agent ``torch.nn.Linear``, autograd and ``torch.optim`` (the
         plain reference, several times slower).""")
 

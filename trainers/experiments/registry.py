@@ -33,8 +33,8 @@ class _Learners(Mapping):
 
 
 ALGORITHMS = _Learners({
-    "q": "warehouse_rl.tabular_q:QLearner",
-    "dqn": "warehouse_rl.dqn:DQNLearner",
+    "q": "warehouse_rl.algorithms.tabular_q:QLearner",
+    "dqn": "warehouse_rl.algorithms.dqn:DQNLearner",
     "ppo-shared": "warehouse_rl.shared.learners:SharedPPOLearner",
     "dqn-shared": "warehouse_rl.shared.learners:SharedDQNLearner",
 })

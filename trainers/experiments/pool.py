@@ -1,7 +1,7 @@
 """Many training runs in parallel processes, with one progress bar over all of them.
 
-:func:`run_all` hands each :class:`warehouse_rl.experiments.RunSpec` to a
-worker process that calls :func:`warehouse_rl.experiments.run_one`. Workers
+:func:`run_all` hands each :class:`warehouse_rl.experiments.runner.RunSpec` to a
+worker process that calls :func:`warehouse_rl.experiments.runner.run_one`. Workers
 are started with ``spawn`` and one torch thread each, so ``jobs`` processes
 use ``jobs`` cores. Ctrl-C or SIGTERM reaches every worker (through a shared
 event and its own signal handler), and each stops after its current episode
@@ -20,9 +20,9 @@ from pathlib import Path
 
 from warehouse_env.validation import check_int
 from warehouse_rl.common import COLUMNS
-from warehouse_rl.experiments import RunSpec, finished_result, run_one
+from warehouse_rl.experiments.runner import RunSpec, finished_result, run_one
+from warehouse_rl.experiments.runs import Stopped, StopRequest
 from warehouse_rl.progress import LatestLengths, StepBar
-from warehouse_rl.runs import Stopped, StopRequest
 
 _stop_event = None
 """Set by the parent process to ask every worker to stop after its current episode."""
@@ -144,7 +144,7 @@ def run_all(
     unfinished one continues from its checkpoint. Ctrl-C (or SIGTERM) stops
     every run after its current episode with a checkpoint that matches its
     log, then raises ``KeyboardInterrupt``; a second Ctrl-C stops at once.
-    Check the folders with :func:`warehouse_rl.experiments.claim_folders` first.
+    Check the folders with :func:`warehouse_rl.experiments.runner.claim_folders` first.
     """
     check_jobs(jobs)
     if not specs:

@@ -1,6 +1,6 @@
 """The stacked Q-networks of independent DQN: every agent's policy and target network in a few tensors.
 
-The ``"stacked"`` backend of :mod:`warehouse_rl.q_networks` (the default).
+The ``"stacked"`` backend of :mod:`warehouse_rl.algorithms.q_networks` (the default).
 Every agent has its own networks ``in -> hidden -> ReLU -> hidden -> ReLU ->
 n_actions`` and its own optimiser state, nothing shared; for speed they are
 held stacked, ``(n_agents, ...)`` per layer, and evaluated and trained together
@@ -9,7 +9,7 @@ small MLP and the Adam update are written out over the stacked tensors, so
 that one gradient step of every agent is about thirty tensor operations
 instead of thirty per agent, each writing into preallocated tensors
 (``benchmarks/dqn_speed.py`` times it against Stable-Baselines3). The
-``"torch"`` backend (:mod:`warehouse_rl.torch_q`) is the same algorithm the
+``"torch"`` backend (:mod:`warehouse_rl.algorithms.torch_q`) is the same algorithm the
 plain way; ``tests/test_trainers_dqn.py`` checks that both agree.
 """
 
@@ -18,8 +18,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from warehouse_rl.checkpoints import CheckpointError
-from warehouse_rl.q_networks import ADAM_BETAS, ADAM_EPS, linear_init
+from warehouse_rl.algorithms.checkpoints import CheckpointError
+from warehouse_rl.algorithms.q_networks import ADAM_BETAS, ADAM_EPS, linear_init
 
 
 class StepBuffers:

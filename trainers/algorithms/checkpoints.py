@@ -2,7 +2,7 @@
 and the learner's state besides its models (config, seed, counters, epsilons, its generators).
 
 The env's state is not in it: a loaded learner replays the env's resets from
-its seed before training on (``warehouse_rl.independent``).
+its seed before training on (``warehouse_rl.algorithms.independent``).
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def from_common_state(cls, state: dict, env, path: Path):
         raise CheckpointError(
             f"{path} is not a {cls.algorithm} checkpoint of warehouse-rl (found format="
             f"{state.get('format')!r}, algorithm={state.get('algorithm')!r}); use the learner "
-            "class that wrote it (warehouse_rl.registry.ALGORITHMS)"
+            "class that wrote it (warehouse_rl.experiments.registry.ALGORITHMS)"
         )
     config = cls.Config(**json.loads(state["config"]))
     learner = cls(env, config, seed=int(state["seed"]))

@@ -4,7 +4,7 @@ A case summary (:func:`case_summary`, one entry of ``summary.json``) holds
 every number of the tables for one case and trainer, per run and aggregated,
 so that the tables and figures can be rebuilt from the run folders without
 training again (:func:`tables_only`). A run of several presets also writes
-the side-by-side table and figures of :mod:`warehouse_rl.comparison`.
+the side-by-side table and figures of :mod:`warehouse_rl.experiments.comparison`.
 """
 
 from __future__ import annotations
@@ -13,7 +13,8 @@ import argparse
 import json
 from pathlib import Path
 
-from warehouse_rl.analysis import (
+from warehouse_rl.common import read_log
+from warehouse_rl.experiments.analysis import (
     CASE_ALGORITHMS,
     REPORT_TABLE_IV,
     aggregate,
@@ -25,9 +26,8 @@ from warehouse_rl.analysis import (
     report_case,
     table_iv_markdown,
 )
-from warehouse_rl.common import read_log
-from warehouse_rl.comparison import by_case, comparison_markdown, plot_side_by_side
-from warehouse_rl.experiments import RunSpec, finished_result
+from warehouse_rl.experiments.comparison import by_case, comparison_markdown, plot_side_by_side
+from warehouse_rl.experiments.runner import RunSpec, finished_result
 from warehouse_rl.files import write_text
 
 

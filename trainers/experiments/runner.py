@@ -2,8 +2,8 @@
 
 ``warehouse-rl reproduce``, ``warehouse-rl sweep`` and the scaling study
 describe each run as a :class:`RunSpec`, check the folders with
-:func:`claim_folders` and hand the list to :func:`warehouse_rl.pool.run_all`.
-Each run trains one learner from ``warehouse_rl.registry`` with its own seed,
+:func:`claim_folders` and hand the list to :func:`warehouse_rl.experiments.pool.run_all`.
+Each run trains one learner from ``warehouse_rl.experiments.registry`` with its own seed,
 logs every episode to ``<out>/episodes.csv`` and ends with a greedy
 evaluation.
 """
@@ -18,16 +18,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from warehouse_env.config import WarehouseConfig
-from warehouse_rl.analysis import episodes_to_reach, last_window_means
 from warehouse_rl.common import read_log, require
-from warehouse_rl.files import write_text
-from warehouse_rl.runs import (
+from warehouse_rl.experiments.analysis import episodes_to_reach, last_window_means
+from warehouse_rl.experiments.runs import (
     DEFAULT_CHECKPOINT_EVERY,
     existing,
     remove,
     resume_learner,
     train_to,
 )
+from warehouse_rl.files import write_text
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,7 @@ class RunSpec:
     """One training run: which learner, on which warehouse, for how long, logged where."""
 
     algorithm: str
-    """A key of ``warehouse_rl.registry.ALGORITHMS``."""
+    """A key of ``warehouse_rl.experiments.registry.ALGORITHMS``."""
     env_config: WarehouseConfig
     """The warehouse to train in."""
     learner_config: object
@@ -116,10 +116,10 @@ def run_one(spec: RunSpec, resume: bool = False, should_stop: Callable[[], bool]
     rows of :meth:`evaluate` (one per agent and evaluation episode).
     ``resume``: continue from the checkpoint in the run's folder, if any.
     ``should_stop()``: asked before the run and after every episode (a worker
-    of :func:`warehouse_rl.pool.run_all` asks whether it was told to stop).
+    of :func:`warehouse_rl.experiments.pool.run_all` asks whether it was told to stop).
     """
     from warehouse_env import env as make_env
-    from warehouse_rl.registry import ALGORITHMS
+    from warehouse_rl.experiments.registry import ALGORITHMS
 
     if should_stop():
         return None

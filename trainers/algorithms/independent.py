@@ -47,9 +47,14 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import check_choice, check_dataclass, check_int, check_number, setting
-from warehouse_rl.checkpoints import CHECKPOINT_FORMAT, UNREADABLE, CheckpointError, check_checkpoint_path
+from warehouse_rl.algorithms.checkpoints import (
+    CHECKPOINT_FORMAT,
+    UNREADABLE,
+    CheckpointError,
+    check_checkpoint_path,
+)
+from warehouse_rl.algorithms.env_checks import check_aec_env
 from warehouse_rl.common import EpisodeLog, EpisodeStats, tensorboard_writer
-from warehouse_rl.env_checks import check_aec_env
 from warehouse_rl.progress import LatestLengths, StepBar
 
 __all__ = ["CHECKPOINT_FORMAT", "UNREADABLE", "CheckpointError", "IndependentLearner", "LearnerConfig",

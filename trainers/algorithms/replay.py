@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from warehouse_rl.checkpoints import CheckpointError
+from warehouse_rl.algorithms.checkpoints import CheckpointError
 
 FIELDS = ("obs", "next_obs", "action", "reward", "not_done")
 """The arrays of an experience, in the order of :attr:`Minibatch.flat` and :attr:`ReplayMemory.flat`."""

@@ -16,7 +16,7 @@ from __future__ import annotations
 import dataclasses
 from types import MappingProxyType
 
-from warehouse_rl.registry import learner_class
+from warehouse_rl.experiments.registry import learner_class
 
 PRESETS = MappingProxyType({
     "paper": MappingProxyType({"q": MappingProxyType({}), "dqn": MappingProxyType({}),

@@ -13,7 +13,7 @@ import os
 import re
 import sys
 
-from warehouse_rl.runs import Stopped
+from warehouse_rl.experiments.runs import Stopped
 
 COMMAND_MODULES = (
     "plan", "reproduce", "sweep", "train", "evaluate",
