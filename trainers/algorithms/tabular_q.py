@@ -4,7 +4,7 @@ Each agent's table maps its observation (the bytes of the observation array)
 to one value per action. A state is added when the agent first meets it,
 with values drawn as ``init`` says (the report: random values). After each
 completed transition ``(s, a, r, s')`` of an agent (see
-``warehouse_rl.independent``):
+``warehouse_rl.algorithms.independent``):
 
     Q(s, a) += alpha * (r + gamma * max_a' Q(s', a') - Q(s, a))
 
@@ -22,9 +22,15 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import setting
-from warehouse_rl.checkpoints import UNREADABLE, CheckpointError, check_checkpoint_path
+from warehouse_rl.algorithms.checkpoints import (
+    UNREADABLE,
+    CheckpointError,
+    check_checkpoint_path,
+    common_state,
+    from_common_state,
+)
+from warehouse_rl.algorithms.independent import IndependentLearner, LearnerConfig
 from warehouse_rl.files import atomic_file
-from warehouse_rl.independent import IndependentLearner, LearnerConfig
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -100,9 +106,6 @@ class QLearner(IndependentLearner):
         target = reward if terminal else reward + self.config.gamma * float(self._row(i, next_obs).max())
         row[action] += self.config.alpha * (target - row[action])
 
-    def _flush(self) -> None:
-        """Q-learning updates at once; nothing is deferred."""
-
     def states_seen(self) -> list[int]:
         """Number of states in each agent's table."""
         return [len(t) for t in self.tables]
@@ -110,7 +113,7 @@ class QLearner(IndependentLearner):
     # ------------------------------------------------------------- checkpoint
     def save(self, path: str | Path) -> None:
         """Write a ``.npz`` checkpoint (atomically): tables, epsilons, counters, generator states, config."""
-        arrays = {"meta": np.array(json.dumps(self._common_state()))}
+        arrays = {"meta": np.array(json.dumps(common_state(self)))}
         for i, table in enumerate(self.tables):
             keys = list(table)
             width = len(keys[0]) if keys else 0
@@ -127,7 +130,7 @@ class QLearner(IndependentLearner):
             with np.load(path, allow_pickle=False) as data:
                 arrays = {k: data[k] for k in data.files}
             state = json.loads(str(arrays["meta"]))
-            learner = cls._from_common_state(state, env, path)
+            learner = from_common_state(cls, state, env, path)
             for i in range(len(learner.agents)):
                 keys, values = arrays[f"keys_{i}"], arrays[f"values_{i}"]
                 learner.tables[i] = {k.tobytes(): v.copy() for k, v in zip(keys, values)}

@@ -15,19 +15,27 @@ Seeding: the learner's seed spawns one ``numpy.random.Generator`` per agent
 evaluation, and the seed of the ``torch.Generator`` that initialises networks.
 The env is reset with the learner's seed once, at the first training episode;
 later episodes call ``reset()`` without a seed, so the env's own stream
-continues. The env's generator state (``env.unwrapped.np_random``, the one
-thing read past the AEC API) is kept in checkpoints, so training, saving,
-loading and training on gives the same result as training in one go. Seeding
-every episode from the learner's seed and the episode number instead would
-make that state unneeded and keep the logs of fixed maps, but change every log
-of ``random_maps`` (each reset draws a map from the env's stream) and of envs
-that draw during an episode.
+continues (each reset of ``random_maps`` draws a map from it).
+
+Resuming goes through the AEC API only: the learner never reads or writes the
+env's generator. Training episode ``k`` is the env's ``k``-th reset since
+``reset(seed=learner.seed)``, so the seed and ``episodes_done`` say where the
+env's stream stands. When the env may have been reset by something else since
+the last training episode (after :meth:`IndependentLearner.load`, after
+:meth:`IndependentLearner.evaluate`, after an interrupted episode), the next
+:meth:`IndependentLearner.learn` replays the resets first:
+``reset(seed=seed)`` then ``reset()`` until ``episodes_done`` resets are done.
+That puts the env's stream exactly where training left it when the env draws
+random numbers only in ``reset()`` (ours does; an env that also draws while
+stepping would resume on another stream). So training, saving, loading and
+training on gives the same logs as training in one go. Resets the caller
+makes on the env between two ``learn()`` calls, other than through the
+learner, move the stream on as they would for any env.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections import deque
 from collections.abc import Callable, Mapping
@@ -37,11 +45,17 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from gymnasium import spaces
 
 from warehouse_env.validation import check_choice, check_dataclass, check_int, check_number, setting
-from warehouse_rl.checkpoints import CHECKPOINT_FORMAT, UNREADABLE, CheckpointError, check_checkpoint_path
+from warehouse_rl.algorithms.checkpoints import (
+    CHECKPOINT_FORMAT,
+    UNREADABLE,
+    CheckpointError,
+    check_checkpoint_path,
+)
+from warehouse_rl.algorithms.env_checks import check_aec_env
 from warehouse_rl.common import EpisodeLog, EpisodeStats, tensorboard_writer
+from warehouse_rl.progress import LatestLengths, StepBar
 
 __all__ = ["CHECKPOINT_FORMAT", "UNREADABLE", "CheckpointError", "IndependentLearner", "LearnerConfig",
            "check_aec_env", "check_checkpoint_path", "check_choice", "check_int", "check_number"]
@@ -81,41 +95,6 @@ class LearnerConfig:
             )
 
 
-def check_aec_env(env, *, box_only: bool) -> None:
-    """Check that ``env`` is a PettingZoo AEC env with discrete actions (and Box observations)."""
-    missing = [m for m in ("reset", "agent_iter", "last", "step", "action_space", "observation_space")
-               if not callable(getattr(env, m, None))]
-    if missing or not hasattr(env, "possible_agents"):
-        raise TypeError(
-            f"expected a PettingZoo AEC env (with possible_agents, reset, agent_iter, last, step), "
-            f"got {type(env).__name__} lacking {missing or ['possible_agents']}; for a parallel env "
-            "use pettingzoo.utils.parallel_to_aec, for ours warehouse_env.env(...)"
-        )
-    if not env.possible_agents:
-        raise ValueError("the env has no agents (possible_agents is empty)")
-    for agent in env.possible_agents:
-        action_space = env.action_space(agent)
-        if not isinstance(action_space, spaces.Discrete):
-            raise TypeError(
-                f"{agent}'s action space is {action_space}: independent Q-learning and DQN need "
-                "gymnasium.spaces.Discrete actions"
-            )
-        obs_space = env.observation_space(agent)
-        allowed = (spaces.Box,) if box_only else (spaces.Box, spaces.Discrete, spaces.MultiDiscrete)
-        if not isinstance(obs_space, allowed):
-            raise TypeError(
-                f"{agent}'s observation space is {obs_space}: this learner needs "
-                f"{' or '.join(s.__name__ for s in allowed)} observations (a Dict space, e.g. with an "
-                "action mask, is not supported)"
-            )
-
-
-def _env_generator(env):
-    """The env's ``np_random`` generator, where it has one (ours and most PettingZoo envs do)."""
-    rng = getattr(getattr(env, "unwrapped", env), "np_random", None)
-    return rng if isinstance(rng, np.random.Generator) else None
-
-
 class IndependentLearner:
     """Base of the independent learners: one model per agent, trained in the AEC loop.
 
@@ -123,9 +102,9 @@ class IndependentLearner:
     ``checkpoint_suffix`` and ``_box_only`` (whether observations must be
     ``Box``), and implement the model hooks ``_greedy(i, obs, rng)``,
     ``_transition(i, obs, action, reward, next_obs, terminal)`` (learn from one
-    completed transition) and ``_flush()`` (learning deferred until an agent's
-    next action, done before it and at the end of every episode), and the
-    checkpoint format (``save`` and the classmethod ``load``).
+    completed transition, used by the AEC loop of :meth:`_episode`; a learner
+    whose algorithm reads better as one loop overrides ``_episode`` instead, as
+    DQN does), and the checkpoint format (``save`` and the classmethod ``load``).
     """
 
     Config = LearnerConfig
@@ -156,8 +135,8 @@ class IndependentLearner:
         self.episodes_done = 0
         self._exploring = 1.0
         """1.0 while the agents explore, 0.0 after ``config.greedy_after`` episodes (multiplies epsilon)."""
-        self._env_state: dict | None = None
-        """The env's generator state after training (None: not trained yet, the next episode seeds the env)."""
+        self._env_in_sync = False
+        """Whether the env's last reset was this learner's last training episode (no replay needed)."""
         self._eval_rng = np.random.default_rng(self._eval_seed)
         """Breaks ties where a model knows nothing of a state (an unseen Q-table key); reset per evaluate."""
 
@@ -201,8 +180,11 @@ class IndependentLearner:
 
         ``log``: path of an ``episodes.csv`` (one row per episode and agent,
         columns ``warehouse_rl.common.COLUMNS``), appended to when this learner has
-        trained before. ``progress``: a tqdm bar with the mean return over the
-        last 100 episodes and the mean epsilon. ``tensorboard``: a directory
+        trained before. ``progress``: a tqdm bar in robot-steps (the robots'
+        actions), its total re-estimated after every episode as the steps done
+        plus the episodes left times the mean length of the latest 10 episodes
+        (:mod:`warehouse_rl.progress`), showing the episodes done, the mean
+        return over the last 100 episodes and the mean epsilon. ``tensorboard``: a directory
         for TensorBoard scalars (needs the ``tensorboard`` package).
         ``callback(learner) -> bool``: called after each episode, once its rows
         are logged; a checkpoint saved there continues exactly; True stops
@@ -210,25 +192,22 @@ class IndependentLearner:
         """
         check_int("episodes", episodes, minimum=0)
         writer = tensorboard_writer(tensorboard)
-        from tqdm.auto import tqdm
-
-        env = self.env
         recent: deque[float] = deque(maxlen=100 * len(self.agents))
         csv_log = EpisodeLog(log, append=self.episodes_done > 0) if log is not None else None
-        bar = tqdm(total=episodes, desc=f"{self.algorithm} training", unit="ep", disable=not progress)
+        bar = StepBar(episodes, desc=f"{self.algorithm} training", disable=not progress)
+        lengths, steps, postfix = LatestLengths(), 0, ""
         try:
-            rng = _env_generator(env)
-            if rng is not None and self._env_state:
-                rng.bit_generator.state = self._env_state
+            if self.episodes_done and not self._env_in_sync:
+                self._replay_resets()
             with self._training():
-                for _ in range(episodes):
+                for done in range(1, episodes + 1):
                     greedy_after = self.config.greedy_after
                     self._exploring = float(greedy_after == 0 or self.episodes_done < greedy_after)
-                    stats = self._episode(self.seed if self._env_state is None else None)
+                    self._env_in_sync = False  # until the episode is done (an interrupted one is replayed)
+                    stats = self._episode(None if self.episodes_done else self.seed)
+                    self._env_in_sync = True
                     if self.config.epsilon_per == "episode":
                         self.epsilon[:] = np.maximum(self.config.epsilon_min, self.epsilon * self.config.epsilon_decay)
-                    rng = _env_generator(env)  # a seeded reset may have replaced the generator
-                    self._env_state = {} if rng is None else rng.bit_generator.state
                     rows = stats.rows(self.episodes_done)
                     self.episodes_done += 1
                     recent.extend(r["return"] for r in rows)
@@ -238,10 +217,11 @@ class IndependentLearner:
                         for r in rows:
                             for key in ("return", "moves", "collisions", "delivered"):
                                 writer.add_scalar(f"{r['agent']}/{key}", r[key], r["episode"])
-                    bar.update(1)
-                    if self.episodes_done % 10 == 0 or bar.n == episodes:
-                        bar.set_postfix(mean_return=f"{np.mean(recent):.2f}",
-                                        epsilon=f"{self.epsilon.mean():.3f}", refresh=False)
+                    if progress:
+                        steps += lengths.add(sum(r["moves"] for r in rows))
+                        if self.episodes_done % 10 == 0 or done == episodes:
+                            postfix = f"mean_return={np.mean(recent):.2f}, epsilon={self.epsilon.mean():.3f}"
+                        bar.show(steps, done, lengths.left(episodes - done), postfix)
                     if callback is not None and callback(self):
                         break
         finally:
@@ -251,6 +231,13 @@ class IndependentLearner:
             if writer is not None:
                 writer.close()
         return self
+
+    def _replay_resets(self) -> None:
+        """Put the env's stream where training left it: ``reset(seed=seed)``, then ``reset()``, ``episodes_done`` resets in all."""
+        self.env.reset(seed=self.seed)
+        for _ in range(self.episodes_done - 1):
+            self.env.reset()
+        self._env_in_sync = True
 
     def _episode(self, seed: int | None) -> EpisodeStats:
         """One training episode of the AEC loop (see the module docstring)."""
@@ -276,7 +263,6 @@ class IndependentLearner:
             last_obs[i], last_action[i] = obs, action
             acted(agent)
             step(action + starts[i])
-        self._flush()
         return stats
 
     def _training(self):
@@ -288,14 +274,15 @@ class IndependentLearner:
         """Greedy episodes, no learning, no exploration; rows with ``warehouse_rl.common.COLUMNS``.
 
         ``seed`` seeds the env's first evaluation episode (None: the env's
-        stream goes on). The training stream is restored by the next
-        :meth:`learn`, so evaluating does not change what training does.
+        stream goes on). The next :meth:`learn` replays the training resets
+        first, so evaluating does not change what training does.
         """
         check_int("episodes", episodes, minimum=0)
         if seed is not None:
             check_int("seed", seed, minimum=0)
         env, index = self.env, self._index
         rows: list[dict] = []
+        self._env_in_sync = False
         self._eval_rng = np.random.default_rng(self._eval_seed)
         for episode in range(episodes):
             env.reset(seed=seed if episode == 0 else None)
@@ -311,43 +298,3 @@ class IndependentLearner:
                 env.step(self._greedy(i, obs, self._eval_rng) + self._action_start[i])
             rows.extend(stats.rows(episode))
         return rows
-
-    # ------------------------------------------------------------- checkpoint
-    def _common_state(self) -> dict:
-        """Everything but the models: config, seed, counters, epsilons, generator states."""
-        return {
-            "format": CHECKPOINT_FORMAT,
-            "algorithm": self.algorithm,
-            "agents": list(self.agents),
-            "config": json.dumps(dataclasses.asdict(self.config)),
-            "seed": self.seed,
-            "episodes_done": self.episodes_done,
-            "epsilon": self.epsilon.tolist(),
-            "steps": self.steps.tolist(),
-            "rng": json.dumps([r.bit_generator.state for r in self._rngs]),
-            "env_rng": json.dumps(self._env_state),
-        }
-
-    @classmethod
-    def _from_common_state(cls, state: dict, env, path: Path):
-        """Rebuild a learner (models not yet loaded) from :meth:`_common_state`, checking it fits ``env``."""
-        if state.get("format") != CHECKPOINT_FORMAT or state.get("algorithm") != cls.algorithm:
-            raise CheckpointError(
-                f"{path} is not a {cls.algorithm} checkpoint of warehouse-rl (found format="
-                f"{state.get('format')!r}, algorithm={state.get('algorithm')!r}); use the learner "
-                "class that wrote it (warehouse_rl.registry.ALGORITHMS)"
-            )
-        config = cls.Config(**json.loads(state["config"]))
-        learner = cls(env, config, seed=int(state["seed"]))
-        if list(state["agents"]) != learner.agents:
-            raise CheckpointError(
-                f"{path} was trained on agents {list(state['agents'])}, but the env has "
-                f"{learner.agents}; load it with the env it was trained on"
-            )
-        learner.episodes_done = int(state["episodes_done"])
-        learner.epsilon[:] = np.asarray(state["epsilon"], dtype=np.float64)
-        learner.steps[:] = np.asarray(state["steps"], dtype=np.int64)
-        for rng, rng_state in zip(learner._rngs, json.loads(state["rng"])):
-            rng.bit_generator.state = rng_state
-        learner._env_state = json.loads(state["env_rng"])
-        return learner
