@@ -40,6 +40,7 @@ from warehouse_rl.experiments.analysis import episodes_to_reach, optimum_returns
 from warehouse_rl.experiments.pool import run_all
 from warehouse_rl.experiments.presets import learner_config, preset_observation
 from warehouse_rl.experiments.runner import RunSpec, claim_folders
+from warehouse_rl.experiments.runs import Stopped
 from warehouse_rl.files import atomic_file, save_figure, write_text
 
 TARGET = 0.95
@@ -193,7 +194,10 @@ def main(argv: list[str] | None = None) -> int:
                       resume=args.resume)
     except ValueError as err:
         raise SystemExit(f"scaling_study: error: {err}") from None
-    run_all(flat, jobs=args.jobs, desc="scaling study", resume=args.resume)
+    try:
+        run_all(flat, jobs=args.jobs, desc="scaling study", resume=args.resume)
+    except Stopped:  # run_all has said what it saved and how to go on
+        return 130
     seconds = time.perf_counter() - start
     rows = []
     for grid, n, algorithm in points:

@@ -15,6 +15,7 @@ from warehouse_env import WarehouseConfig, paper_case
 from warehouse_rl.commands.cli import main
 from warehouse_rl.common import EpisodeLog, read_log
 from warehouse_rl.experiments import analysis
+from warehouse_rl.experiments.runs import Stopped
 
 
 def write_log(path, returns_by_agent, moves=20, collisions=None):
@@ -229,3 +230,16 @@ def test_resume_keeps_finished_runs_of_the_same_spec_only(tmp_path, capsys):
     (case,) = json.loads((out / "summary.json").read_text())["cases"]
     assert case["greedy"] is None and case["per_run"][0]["last"] == rerun["last"]
     assert "no greedy evaluation" in (out / "table4.md").read_text()
+
+
+@pytest.mark.parametrize("name", ["scaling_study", "fidelity"])
+def test_a_stopped_study_exits_130_without_a_traceback(name, load_benchmark, tmp_path, monkeypatch):
+    module = load_benchmark(name)
+
+    def stopped(*args, **kwargs):
+        raise Stopped
+
+    monkeypatch.setattr(module, "run_all", stopped)
+    argv = ["--quick", "--out", str(tmp_path / "out")] if name == "scaling_study" else [
+        "--cases", "1", "--seeds", "1", "--episodes", "3", "--window", "2", "--out", str(tmp_path / "out")]
+    assert module.main(argv) == 130

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import tomllib
 
-from warehouse_rl.cli import build_parser
+from warehouse_rl.commands.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 TEXT = (ROOT / "DESCRIPTION.md").read_text()
