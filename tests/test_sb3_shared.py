@@ -406,8 +406,14 @@ def test_bad_config_says_what_is_wrong():
         SharedPPOConfig(n_steps=0)
     with pytest.raises(TypeError, match="anneal"):
         SharedPPOConfig(anneal="yes")
-    with pytest.raises(ValueError, match="distances must be one of none, shelves"):
+    with pytest.raises(ValueError, match="unknown distances True: choose one of 'none', 'shelves'"):
         SharedPPOConfig(distances=True)
+    with pytest.raises(ValueError, match=r"shaping must be in \[0.0, 100.0\], got -1"):
+        SharedPPOConfig(shaping=-1)
+    with pytest.raises(ValueError, match="alpha must be > 0"):
+        SharedDQNConfig(alpha=0.0)
+    with pytest.raises(ValueError, match="learning_starts must be >= 0"):
+        SharedDQNConfig(learning_starts=-1)
     with pytest.raises(ValueError, match="MaskablePPO"):
         SharedDQNConfig(mask_blocked=True)
     with pytest.raises(TypeError, match="WarehouseConfig"):

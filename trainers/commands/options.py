@@ -40,30 +40,8 @@ def parse_int_list(text: str, name: str) -> list[int]:
 
 
 def field_docs(config_cls) -> dict[str, str]:
-    """The documentation of each field of a config dataclass: its :func:`setting` metadata, or, for a
-    field declared without one (the shared-policy configs), the docstring under it in the source."""
-    docs = {f.name: doc_of(f) for f in dataclasses.fields(config_cls)}
-    if all(docs.values()):
-        return docs
-    return {**_docstrings(config_cls), **{name: doc for name, doc in docs.items() if doc}}
-
-
-def _docstrings(config_cls) -> dict[str, str]:
-    """The docstring under each field of a dataclass, read from its source."""
-    import ast
-    import inspect
-
-    docs: dict[str, str] = {}
-    for klass in reversed(config_cls.__mro__):
-        if not dataclasses.is_dataclass(klass):
-            continue
-        body = ast.parse(inspect.getsource(klass)).body[0].body
-        for node, after in zip(body, body[1:]):
-            if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name)
-                    and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant)
-                    and isinstance(after.value.value, str)):
-                docs[node.target.id] = " ".join(after.value.value.split())
-    return docs
+    """The documentation of each field of a config dataclass: its :func:`setting` metadata."""
+    return {f.name: doc_of(f) for f in dataclasses.fields(config_cls)}
 
 
 def _bool_option(text: str) -> bool:

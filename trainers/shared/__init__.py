@@ -11,19 +11,20 @@ The modules, each importing only those before it:
 * :mod:`~warehouse_rl.shared.policy`: the features extractor.
 * :mod:`~warehouse_rl.shared.training`: the learning-rate schedule and the
   monitor that logs episodes and stops at the budget.
+* :mod:`~warehouse_rl.shared.process`: the torch thread count and global
+  generators a learner runs with, given back to the caller after each call.
+* :mod:`~warehouse_rl.shared.checkpoint`: the checkpoint file.
+* :mod:`~warehouse_rl.shared.base`: ``SharedPolicyLearner`` (``learn``,
+  ``predict``, ``evaluate``, ``save``, ``load``) and ``evaluate_policy``.
 * :mod:`~warehouse_rl.shared.learners`: ``SharedPPOLearner`` (``--algo
-  ppo-shared``), ``SharedDQNLearner`` (``dqn-shared``) and ``evaluate_policy``.
+  ppo-shared``) and ``SharedDQNLearner`` (``dqn-shared``).
 
 Everything here needs the ``sb3`` extra (stable-baselines3, sb3-contrib, torch).
 """
 
+from warehouse_rl.shared.base import SharedPolicyLearner, evaluate_policy
 from warehouse_rl.shared.config import DISTANCES, SharedConfig, SharedDQNConfig, SharedPPOConfig
-from warehouse_rl.shared.learners import (
-    SharedDQNLearner,
-    SharedPolicyLearner,
-    SharedPPOLearner,
-    evaluate_policy,
-)
+from warehouse_rl.shared.learners import SharedDQNLearner, SharedPPOLearner
 
 __all__ = [
     "DISTANCES", "SharedConfig", "SharedDQNConfig", "SharedDQNLearner", "SharedPPOConfig", "SharedPPOLearner",
