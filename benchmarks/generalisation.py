@@ -47,6 +47,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -72,7 +73,7 @@ HELD_OUT_SEED = 1_000_000
 """Held-out map ``j`` is ``WarehouseConfig.random(..., seed=HELD_OUT_SEED + j)``."""
 SAMPLING_SEED = 0
 """Seeds torch's generator before each map set is played with sampled actions."""
-RECIPE = {"n_envs": 16, "n_steps": 128, "batch_size": 512, "n_epochs": 5}
+RECIPE = {"n_envs": 16, "n_steps": 128, "batch_size": 1024, "n_epochs": 4}
 """The PPO fields this benchmark trains with unless told otherwise (the rest are ``SharedPPOConfig``'s defaults)."""
 
 
@@ -145,12 +146,15 @@ def explain_failures(learner: SharedPolicyLearner, configs: list[WarehouseConfig
     return lines
 
 
-def reference_seconds(checkout: str, args: argparse.Namespace) -> float:
-    """Training seconds of the earlier version in ``checkout``, as its own generalisation benchmark reports them.
+def reference_seconds(checkout: str, args: argparse.Namespace) -> tuple[float, float]:
+    """Training seconds of the earlier version in ``checkout``, as its own generalisation benchmark reports them,
+    and the CPU seconds of its whole subprocess.
 
     Runs ``checkout/benchmarks/generalisation.py`` with this run's map size,
     robots, density, seed and budget on one held-out map, in a subprocess
-    whose ``warehouse_env`` and ``warehouse_rl`` are the checkout's.
+    whose ``warehouse_env`` and ``warehouse_rl`` are the checkout's. The CPU
+    seconds (user and system, from ``resource.getrusage``) count the
+    subprocess's imports and its one held-out map too.
     """
     script = Path(checkout) / "benchmarks" / "generalisation.py"
     if not script.is_file() or not (Path(checkout) / "trainers").is_dir():
@@ -162,12 +166,15 @@ def reference_seconds(checkout: str, args: argparse.Namespace) -> float:
         command = [sys.executable, str(script), "--rows", str(args.rows), "--cols", str(args.cols), "--robots",
                    str(args.robots), "--density", str(args.density), "--max-cycles", str(args.max_cycles),
                    "--timesteps", str(args.timesteps), "--seed", str(args.seed), "--maps", "1", "--no-baseline"]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         done = subprocess.run(command, env={**os.environ, "PYTHONPATH": packages}, capture_output=True, text=True,
                               check=False)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
     found = re.search(r"trained \d+ robot steps, \d+ episodes, (\d+) s", done.stdout)
     if done.returncode or found is None:
         raise SystemExit(f"--reference {checkout} failed:\n{done.stdout[-2000:]}{done.stderr[-2000:]}")
-    return float(found.group(1))
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return float(found.group(1)), cpu
 
 
 class Profile:
@@ -263,12 +270,14 @@ def main(argv=None) -> None:
                      "was trained with (see the header line)")
     if args.load and (args.reference or args.profile):
         parser.error("--reference and --profile time the training: leave out --load")
+    load_start = os.getloadavg()[0]
     reference = reference_seconds(args.reference, args) if args.reference else None
+    profile = None
     if args.load:
         learner = SharedPPOLearner.load(args.load)
         how = f"loaded from {args.load}"
     else:
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         config = SharedPPOConfig(distances=args.distances or "shelves+robots",
                                  mask_blocked=args.mask_blocked is not False,
                                  **{name: getattr(args, name) for name in RECIPE})
@@ -277,7 +286,7 @@ def main(argv=None) -> None:
         learn_start = time.perf_counter()
         learner.learn(timesteps=args.timesteps, progress=True)
         learn_seconds = time.perf_counter() - learn_start
-        seconds = time.perf_counter() - start
+        seconds, cpu_seconds = time.perf_counter() - start, time.process_time() - cpu_start
         recipe = ", ".join(f"{name}={getattr(config, name)}" for name in RECIPE)
         how = (f"trained {learner.timesteps_done} robot steps ({recipe}), {learner.episodes_done} episodes, "
                f"{seconds:.0f} s")
@@ -289,8 +298,12 @@ def main(argv=None) -> None:
     print(f"shared PPO policy ({features}) on {args.rows}x{args.cols}, {args.robots} robots, density {args.density}, "
           f"a new map every episode, episodes of at most {args.max_cycles} cycles, seed {learner.seed}: {how}")
     if reference is not None:
-        print(f"training time: {seconds:.1f} s here, {reference:.0f} s for the version in {args.reference}: "
-              f"{reference / seconds:.1f}x faster")
+        reference_wall, reference_cpu = reference
+        print(f"training time: {seconds:.1f} s here, {reference_wall:.0f} s for the version in {args.reference}: "
+              f"{reference_wall / seconds:.1f}x faster")
+        print(f"CPU time: {cpu_seconds:.1f} s here (training), {reference_cpu:.1f} s for the version in "
+              f"{args.reference} (its whole run): {reference_cpu / cpu_seconds:.1f}x less; 1-minute load average "
+              f"{load_start:.1f} at the start, {os.getloadavg()[0]:.1f} at the end")
     if profile is not None:
         print(f"\nwhere the {learn_seconds:.0f} s of learn() went:\n{profile.table(learn_seconds)}")
     print()

@@ -61,9 +61,21 @@ def test_profile_splits_the_training_time_and_the_reference_is_timed_by_its_own_
     here, ratio = re.search(rf"training time: ([\d.]+) s here, 4000 s for the version in {checkout}: ([\d.]+)x faster",
                             out).groups()
     assert 4000 / (float(here) + 0.05) <= float(ratio) <= 4000 / (float(here) - 0.05)  # here is rounded to 0.1 s
+    assert re.search(rf"CPU time: [\d.]+ s here \(training\), [\d.]+ s for the version in {checkout} \(its whole run\)",
+                     out)
     parts = [line.split(" | ")[0].lstrip("| ") for line in out.split("went:\n")[1].split("\n\n")[0].splitlines()[2:]]
     assert parts[:4] == ["simulator", "features, masks, potentials", "policy forward (rollouts)", "PPO update"]
     assert "| held-out random | trained | greedy | 2 |" in out
+
+
+def test_a_loaded_policy_is_scored_again(bench, tmp_path, capsys):
+    bench.main([*TINY, "--save", str(tmp_path / "policy.zip")])
+    trained = capsys.readouterr().out
+    bench.main(["--robots", "2", "--max-cycles", "20", "--maps", "2", "--no-baseline", "--load",
+                str(tmp_path / "policy.zip")])
+    loaded = capsys.readouterr().out
+    assert f"loaded from {tmp_path / 'policy.zip'}" in loaded
+    assert trained.split("\n\n", 1)[1] == loaded.split("\n\n", 1)[1], "the same table from the saved policy"
 
 
 def test_a_reference_that_is_not_a_checkout_is_refused(bench, tmp_path):

@@ -12,6 +12,7 @@ from __future__ import annotations
 from warehouse_rl.registry import DEFAULT_EPISODES
 from warehouse_rl.shared.base import SharedPolicyLearner
 from warehouse_rl.shared.config import SharedDQNConfig, SharedPPOConfig
+from warehouse_rl.shared.rollout import TorchRolloutBuffer, maskable_rollout_buffer
 
 __all__ = ["SharedDQNLearner", "SharedPPOLearner"]
 
@@ -33,12 +34,16 @@ class SharedPPOLearner(SharedPolicyLearner):
                 raise ModuleNotFoundError(
                     "mask_blocked=True needs sb3-contrib (its MaskablePPO): pip install 'warehouse-env[sb3]'"
                 ) from err
+            buffer = maskable_rollout_buffer()
         else:
             from stable_baselines3 import PPO
+
+            buffer = TorchRolloutBuffer
         return PPO(
             "MlpPolicy", self.venv, learning_rate=self.schedule, n_steps=c.n_steps, batch_size=c.batch_size,
             n_epochs=c.n_epochs, gamma=c.gamma, gae_lambda=c.gae_lambda, clip_range=c.clip_range,
-            ent_coef=c.ent_coef, policy_kwargs=policy_kwargs, seed=self.seed, device="cpu", verbose=0,
+            ent_coef=c.ent_coef, policy_kwargs=policy_kwargs, rollout_buffer_class=buffer, seed=self.seed,
+            device="cpu", verbose=0,
         )
 
 
