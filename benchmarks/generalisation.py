@@ -11,8 +11,8 @@ embedded in the top-left corner with every other cell a shelf, so the
 policy's observation shape is kept and the task is unchanged).
 
 Each map is played once with greedy actions and once with actions drawn from
-the policy (PPO's own way of acting; torch's generator seeded with
-``SAMPLING_SEED`` before each map set). For each map set and way of acting it
+the policy (PPO's own way of acting; the learner's torch generator seeded
+with ``SAMPLING_SEED`` before each map set). For each map set and way of acting it
 prints the success rate (every robot delivered), the
 optimality fraction (sum of the robots' returns over the map's optimum bound,
 the sum of single-robot optima from ``warehouse_env.planning.upper_bound``,
