@@ -14,6 +14,8 @@ The modules, each importing only those before it:
 * :mod:`~warehouse_rl.shared.process`: the torch thread count and global
   generators a learner runs with, given back to the caller after each call.
 * :mod:`~warehouse_rl.shared.checkpoint`: the checkpoint file.
+* :mod:`~warehouse_rl.shared.rollout`: PPO's rollout buffers, minibatches
+  gathered in torch.
 * :mod:`~warehouse_rl.shared.base`: ``SharedPolicyLearner`` (``learn``,
   ``predict``, ``evaluate``, ``save``, ``load``) and ``evaluate_policy``.
 * :mod:`~warehouse_rl.shared.learners`: ``SharedPPOLearner`` (``--algo
