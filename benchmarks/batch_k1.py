@@ -11,7 +11,7 @@ ratio to the first row:
 * ``batch play_turn, numba``: :func:`warehouse_env.batch.play_turn` at K = 1,
   the compiled kernel through its Python wrapper;
 * ``batch kernel interpreted``: the same kernel's Python source
-  (``kernels._play.py_func``, what a "write the rules once in numba's subset,
+  (``kernels.step.py_func``, what a "write the rules once in numba's subset,
   interpret them at K = 1" design would run) at K = 1;
 * ``batch play_turn, numpy``: the numpy backend at K = 1;
 * ``env() step``: a whole AEC ``step`` + ``last`` (with the observation), for scale.
@@ -83,12 +83,12 @@ def main(argv: list[str] | None = None) -> int:
             from warehouse_env.batch import kernels
 
             def interpreted(k, rules=rules, state=state, out=out, column=column):
-                original = kernels._play
-                kernels._play = original.py_func
+                original = kernels.step
+                kernels.step = original.py_func
                 try:
                     over = batch.play_turn(rules, state, column[k & 4095], *out)
                 finally:
-                    kernels._play = original
+                    kernels.step = original
                 if over.size:
                     batch.reset(rules, state, over, None)
 

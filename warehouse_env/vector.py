@@ -117,6 +117,13 @@ class VectorWarehouse:
             self._infos[f"final_{name}"] = np.zeros_like(like)
         for name in _FINAL_ENV:
             self._infos[f"final_{name}"] = np.zeros(k, dtype=bool if name == "success" else np.int64)
+        self._compiled = None
+        """The numba backend's calls (:class:`~warehouse_env.batch.compiled.CompiledCalls`): one kernel each."""
+        if self.backend == "numba":
+            from warehouse_env.batch.compiled import CompiledCalls
+
+            self._compiled = CompiledCalls(self._rules, self._state, self._obs, self._turn_obs, self._rewards,
+                                           self._terminations, self._truncations, self._infos)
 
     def _new_observations(self, lead: tuple[int, ...]):
         obs = np.zeros(lead + self.observation_shape, dtype=self.observation_dtype)
@@ -159,19 +166,26 @@ class VectorWarehouse:
         self._started = True
         self._infos["episode_end"][:] = False
         self._infos["active"][:] = True
-        self._update_infos(self._all)
-        self._observe_all(self._all, self._obs)
+        if self._compiled is not None:
+            self._compiled.refresh(self._all)
+        else:
+            self._update_infos(self._all)
+            self._observe_all(self._all, self._obs)
         return self._obs, self._infos
 
     def step(self, actions: np.ndarray):
         """One cycle in every warehouse (the parallel env's ``step``); see the class docstring."""
         actions = self._checked(actions, (self.num_envs, self.num_robots), "step")
         state, rules = self._state, self._rules
-        if (state.turn != state.acting.argmax(axis=1)).any():
-            raise RuntimeError("a cycle is under way (step_turn was called): finish it with step_turn before step")
-        self._infos["active"][:] = state.acting
-        self._finish(batch.play_cycle(rules, state, actions, self._rewards, self._terminations, self._truncations))
-        self._observe_all(self._all, self._obs)
+        if self._compiled is not None:
+            self._failed(self._compiled.play(actions, False, self._rngs), actions, "step")
+        else:
+            self._check_values(actions, "step")
+            if (state.turn != state.acting.argmax(axis=1)).any():
+                self._failed(2, actions, "step")
+            self._infos["active"][:] = state.acting
+            self._finish(batch.play_cycle(rules, state, actions, self._rewards, self._terminations, self._truncations))
+            self._observe_all(self._all, self._obs)
         return self._obs, self._rewards, self._terminations, self._truncations, self._infos
 
     def step_turn(self, actions: np.ndarray):
@@ -187,9 +201,13 @@ class VectorWarehouse:
         """
         actions = self._checked(actions, (self.num_envs,), "step_turn")
         state, rules = self._state, self._rules
-        self._infos["active"][:] = state.acting
-        self._finish(batch.play_turn(rules, state, actions, self._rewards, self._terminations, self._truncations))
-        self._observe(self._all, state.turn, self._turn_obs)
+        if self._compiled is not None:
+            self._failed(self._compiled.play(actions, True, self._rngs), actions, "step_turn")
+        else:
+            self._check_values(actions, "step_turn")
+            self._infos["active"][:] = state.acting
+            self._finish(batch.play_turn(rules, state, actions, self._rewards, self._terminations, self._truncations))
+            self._observe(self._all, state.turn, self._turn_obs)
         return self._turn_obs, self._rewards, self._terminations, self._truncations, self._infos
 
     def episode_summary(self, k: int) -> dict:
@@ -263,7 +281,7 @@ class VectorWarehouse:
             batch.encode(self._rules, self._state, ks, robots, target)
 
     def _checked(self, actions, shape: tuple[int, ...], method: str) -> np.ndarray:
-        """``actions`` as an int array of ``shape`` in 0..3, or a clear error (nothing changed yet)."""
+        """``actions`` as an int array of ``shape``, or a clear error (nothing changed yet; values: :meth:`_check_values`)."""
         if not self._started:
             raise RuntimeError(f"call reset() before {method}()")
         actions = np.asarray(actions)
@@ -271,10 +289,21 @@ class VectorWarehouse:
             raise TypeError(f"{method} actions must be ints 0..3 (0 right, 1 left, 2 up, 3 down), got dtype {actions.dtype}")
         if actions.shape != shape:
             raise ValueError(f"{method} takes actions of shape {shape} (num_envs{', robots' if len(shape) == 2 else ''}), got {actions.shape}")
+        return actions
+
+    @staticmethod
+    def _check_values(actions: np.ndarray, method: str) -> None:
+        """A clear error unless every action is in 0..3."""
         if actions.size and not 0 <= actions.min() <= actions.max() < N_ACTIONS:
             bad = tuple(int(x) for x in np.argwhere((actions < 0) | (actions >= N_ACTIONS))[0])
             raise ValueError(f"{method} actions must be in 0..3 (ignored entries too), got {actions[bad]} at index {bad}")
-        return actions
+
+    def _failed(self, code: int, actions: np.ndarray, method: str) -> None:
+        """Raise the error of a call refused with ``code`` (1: an action not in 0..3, 2: a cycle under way)."""
+        if code == 1:
+            self._check_values(actions, method)
+        if code:
+            raise RuntimeError("a cycle is under way (step_turn was called): finish it with step_turn before step")
 
 
 def _checked_seed(seed):

@@ -1,178 +1,324 @@
-"""The batch core's hot paths compiled with numba: one loop over the warehouses instead of numpy calls.
+"""The batch core's hot paths compiled with numba: loops over the warehouses instead of numpy calls.
 
 Each kernel is the exact counterpart of a plain-numpy path of
-:mod:`~warehouse_env.batch.rules` or :mod:`~warehouse_env.batch.observe`,
-which call them when :attr:`Rules.backend` is ``"numba"``; the arrays are
-the :class:`State`'s, passed one by one (``distances`` is an empty
-``(0, 0, 0)`` array without ``reward_closer``). Compiled on first call and
-cached on disk (``cache=True``: next to this file, or under
-``NUMBA_CACHE_DIR``), so a user waits for the compiler once.
+:mod:`~warehouse_env.batch.rules`, :mod:`~warehouse_env.batch.observe` or
+:class:`warehouse_env.VectorWarehouse`, called when :attr:`Rules.backend` is
+``"numba"``; the arrays are the :class:`State`'s, passed one by one
+(``distances`` is an empty ``(0, 0, 0)`` array without ``reward_closer``).
+The per-warehouse and per-robot pieces (``play_one``, ``observe_one``, ...)
+are inlined into the loops that call them, all in this one file, so that
+numba's cache (``cache=True``: next to this file, or under
+``NUMBA_CACHE_DIR``; compiled once, then loaded) is invalidated whenever any
+of them changes. :func:`step` is the whole of a ``VectorWarehouse`` call.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numba import njit
 
+from warehouse_env.batch.rules import rules_of
 from warehouse_env.core import EMPTY, OBSTACLE, ROBOT, SELF
+
+PAPER, CHANNELS, LOCAL = 0, 1, 2
+MODES = {"paper": PAPER, "channels": CHANNELS, "local": LOCAL}
+"""The observation modes' codes."""
+U = np.uint64
+"""Unsigned indices in the copy loops: numba then skips its negative-index check, 3x to 6x slower there."""
 
 
 def play(rules, state, actions, rewards, terminations, truncations, whole_cycle: bool):
-    """``play_cycle`` (``actions`` ``(K, N)``) or ``play_turn`` (``(K, 1)``) through :func:`_play`."""
-    config = rules.config
-    over = np.empty(state.turn.shape, dtype=bool)
-    _play(actions.astype(np.intp, copy=False), whole_cycle, rewards, terminations, truncations, over, state.turn,
-          state.grid, state.positions, state.goals, _NO_DISTANCES if state.distances is None else state.distances,
-          state.done, state.acting, state.moves, state.collisions, state.returns, state.delivered_cycle,
-          state.cycle, state.arrived, rules.deltas, rules.rewards, config.finished == "remove",
-          float(config.reward_closer), config.max_cycles, config.fixed_agents)
+    """``play_cycle`` (``actions`` ``(K, N)``) or ``play_turn`` (``(K, 1)``): :func:`step` without observations."""
+    k, n = state.acting.shape
+    over, active = np.empty(k, dtype=bool), np.empty((0, n), dtype=bool)
+    outputs = (rewards, terminations, truncations, active, over, _NO_OBS, NO_MASKS, _NO_CELLS, _NO_CELLS, NO_MASKS,
+               NO_WORDS)
+    code = step(np.arange(k), 1 if whole_cycle else 2, False, np.ascontiguousarray(actions, dtype=np.intp),
+                state_arguments(state), rules_arguments(rules.config), outputs, _NO_FINALS)
+    if code == 1:
+        raise ValueError("actions must be in 0..3 (0 right, 1 left, 2 up, 3 down)")
+    if code == 2:
+        raise RuntimeError("a cycle is under way (play_turn was called): finish it with play_turn before play_cycle")
     return np.flatnonzero(over)
 
 
-_NO_DISTANCES = np.zeros((0, 0, 0), dtype=np.int32)
+def state_arguments(state) -> tuple:
+    """The :class:`State`'s arrays as :func:`step` takes them."""
+    distances = np.zeros((0, 0, 0), dtype=np.int32) if state.distances is None else state.distances
+    return (state.turn, state.grid, state.positions, state.goals, distances, state.done, state.acting, state.moves,
+            state.collisions, state.returns, state.delivered_cycle, state.cycle, state.arrived, state.walls,
+            state.spawns)
 
 
-@njit(cache=True)
-def _play(actions, whole_cycle, rewards, terminations, truncations, over, turn, grid, positions, goals, distances,
-          done, acting, moves, collisions, returns, delivered_cycle, cycle, arrived, deltas, table, remove, closer,
-          max_cycles, fixed_agents):
-    """A cycle (``whole_cycle``) or a turn (robot ``turn[k]``'s action in ``actions[k, 0]``) in every warehouse.
+@lru_cache(maxsize=64)
+def rules_arguments(config) -> tuple:
+    """``(deltas, rewards and reward_closer, params, coordinates)`` of ``config``'s rules, as :func:`step` takes them
+    (cached: computing them costs more than a cycle at small K)."""
+    rules = rules_of(config, "numpy")
+    params = np.array([config.finished == "remove", config.max_cycles, config.fixed_agents, MODES[config.observation],
+                       config.finished == "park", rules.pad, rules.rows, rules.cols, rules.width], dtype=np.int64)
+    table = np.append(rules.rewards, float(config.reward_closer))
+    return rules.deltas, table, params, coordinates(rules.rows, rules.cols, rules.pad, rules.width)
 
-    Each acting robot not done moves as the numpy ``move`` does; a cycle
-    always closes, a turn passes to the next acting robot or closes the
-    cycle, as ``close_cycle`` does (``over[k]``: no robot acting is left).
-    One loop, no helper calls: a call passing the arrays costs more than the
-    move itself.
+
+def coordinates(rows: int, cols: int, pad: int, width: int) -> np.ndarray:
+    """int ``(cells, 2)``: the ``(row, col)`` of every padded cell (a lookup instead of a division per robot)."""
+    cells = np.arange((rows + 2 * pad) * width)
+    return np.stack([cells // width - pad, cells % width - pad], axis=1)
+
+
+NO_MASKS = np.zeros((0, 1, 4), dtype=np.int8)
+NO_WORDS = np.zeros((0, 1, 0), dtype=np.int32)
+"""Masks left out (:func:`step` writes none)."""
+_NO_OBS = np.zeros((0, 1, 0), dtype=np.int8)
+_NO_CELLS = np.zeros((0, 1, 2), dtype=np.intp)
+_NO_FINALS = (_NO_OBS, NO_MASKS, np.zeros((0, 1)), *(np.zeros((0, 1), dtype=np.int64),) * 2,
+              np.zeros((0, 1), dtype=bool), np.zeros(0, dtype=bool), *(np.zeros(0, dtype=np.int64),) * 3)
+
+
+@njit(inline="always")
+def observe_one(mode, park, grid, positions, goals, done, rc, k, i, pad, rows, cols, width, out, a, b):
+    """Robot ``i`` of warehouse ``k``'s observation into the flat ``out[a, b]`` (``observe.encode``'s encodings).
+
+    ``rc`` int ``(cells, 2)``: the ``(row, col)`` of each padded cell
+    (:func:`coordinates`). ``"paper"`` is written over the warehouse's
+    interior already in ``out`` (:func:`paper_interior`): only the robot's
+    cell changes.
     """
-    n = acting.shape[1]
-    for k in range(actions.shape[0]):
-        rewards[k, :] = 0.0
-        terminations[k, :] = False
-        truncations[k, :] = False
-        over[k] = False
-        first = 0 if whole_cycle else turn[k]
-        for i in range(first, first + actions.shape[1]):
-            if not acting[k, i] or done[k, i]:
-                continue
-            here = positions[k, i]
-            there = here + deltas[actions[k, i - first]]
-            free = grid[k, there] == EMPTY
-            delivered = free and there == goals[k, i]
-            reward = table[np.int64(free) + np.int64(delivered)]
-            target = there if free else here
-            grid[k, here] = EMPTY
-            grid[k, target] = EMPTY if remove and delivered else ROBOT
-            positions[k, i] = target
-            if distances.shape[0]:
-                reward += closer * (distances[k, i, here] - distances[k, i, target]) if free else 0.0
-            moves[k, i] += 1
-            collisions[k, i] += not free
-            done[k, i] = delivered
-            delivered_cycle[k, i] = cycle[k] + 1 if delivered else 0
-            arrived[k] |= delivered
-            returns[k, i] += reward
-            rewards[k, i] = reward
-        passed = False
-        for i in range(n if whole_cycle else first + 1, n):
-            if acting[k, i]:
-                turn[k] = i
-                passed = True
-                break
-        if passed:
-            continue
-        cycle[k] += 1
-        truncate = cycle[k] >= max_cycles
-        all_done = True
-        for i in range(n):
-            all_done &= done[k, i]
-        over[k] = True
-        turn[k] = 0
-        for i in range(n):
-            ending = acting[k, i] and (truncate or (all_done if fixed_agents else done[k, i]))
-            terminations[k, i] = ending and done[k, i]
-            truncations[k, i] = ending and not done[k, i]
-            acting[k, i] &= not ending
-            if acting[k, i] and over[k]:
-                turn[k] = i
-                over[k] = False
-        arrived[k] = False
-
-
-@njit(cache=True)
-def encode_paper(ks, robots, positions, grid, pad, rows, cols, width, out):
-    """The report's matrix of robot ``robots[j]`` of warehouse ``ks[j]`` into ``out[j * rows * cols:]`` (int8).
-
-    A warehouse's interior is gathered once into a buffer for its run of
-    consecutive robots, then copied whole; ``out`` is 1-D and ``grid`` read
-    through ``.flat``, which measured twice as fast as 2-D indexing here.
-    """
-    size, cells = rows * cols, grid.shape[1]
-    interior = np.empty(size, dtype=np.int8)
-    last = -1
-    for j in range(ks.size):
-        k = ks[j]
-        if k != last:
-            for r in range(rows):
-                start = k * cells + (r + pad) * width + pad
-                for c in range(cols):
-                    interior[r * cols + c] = grid.flat[start + c]
-            last = k
-        for c in range(size):
-            out[j * size + c] = interior[c]
-        row, col = divmod(positions[k, robots[j]], width)
-        out[j * size + (row - pad) * cols + col - pad] = SELF
-
-
-@njit(cache=True)
-def encode_channels(ks, robots, positions, goals, done, park, grid, pad, rows, cols, width, out):
-    """The four planes (obstacles, the robot, other robots, its goal) into ``out[j]`` (flat, float32)."""
-    plane = rows * cols
-    for j in range(ks.size):
-        k, i = ks[j], robots[j]
+    here = positions[k, i]
+    row, col = rc[here, 0], rc[here, 1]
+    if mode == PAPER:
+        out[U(a), U(b), U(row * cols + col)] = SELF
+        return
+    on_grid = park or not done[k, i]
+    goal_row, goal_col = rc[goals[k, i], 0], rc[goals[k, i], 1]
+    if mode == CHANNELS:
+        plane = rows * cols
         for r in range(rows):
             start = (r + pad) * width + pad
             for c in range(cols):
-                code = grid[k, start + c]
-                out[j, r * cols + c] = code == OBSTACLE
-                out[j, plane + r * cols + c] = 0.0
-                out[j, 2 * plane + r * cols + c] = code == ROBOT
-                out[j, 3 * plane + r * cols + c] = 0.0
-        row, col = divmod(positions[k, i], width)
-        cell = (row - pad) * cols + col - pad
-        out[j, plane + cell] = 1.0
-        if park or not done[k, i]:
-            out[j, 2 * plane + cell] = 0.0
-        row, col = divmod(goals[k, i], width)
-        out[j, 3 * plane + (row - pad) * cols + col - pad] = 1.0
+                code = grid[U(k), U(start + c)]
+                out[U(a), U(b), U(r * cols + c)] = code == OBSTACLE
+                out[U(a), U(b), U(plane + r * cols + c)] = 0.0
+                out[U(a), U(b), U(2 * plane + r * cols + c)] = code == ROBOT
+                out[U(a), U(b), U(3 * plane + r * cols + c)] = 0.0
+        out[a, b, plane + row * cols + col] = 1.0
+        if on_grid:
+            out[a, b, 2 * plane + row * cols + col] = 0.0
+        out[a, b, 3 * plane + goal_row * cols + goal_col] = 1.0
+        return
+    side = 2 * pad + 1
+    area = side * side
+    corner = here - pad * width - pad
+    for r in range(side):
+        for c in range(side):
+            code = grid[U(k), U(corner + r * width + c)]
+            out[U(a), U(b), U(r * side + c)] = code == OBSTACLE
+            out[U(a), U(b), U(area + r * side + c)] = code == ROBOT
+            out[U(a), U(b), U(2 * area + r * side + c)] = 0.0
+    if on_grid:
+        out[a, b, area + pad * side + pad] = 0.0
+    dr = min(max(goal_row - row, -pad), pad) + pad
+    dc = min(max(goal_col - col, -pad), pad) + pad
+    out[a, b, 2 * area + dr * side + dc] = 1.0
+
+
+@njit(inline="always")
+def paper_interior(grid, k, pad, rows, cols, width, out, a, b):
+    """Warehouse ``k``'s grid without its border into the flat ``out[a, b]`` (``"paper"`` before the robot's cell)."""
+    for r in range(rows):
+        start = (r + pad) * width + pad
+        for c in range(cols):
+            out[U(a), U(b), U(r * cols + c)] = grid[U(k), U(start + c)]
+
+
+@njit(inline="always")
+def mask_one(walls, positions, deltas, k, i, out, a, b):
+    """``out[a, b, action]``: 1 where ``action`` of robot ``i`` of warehouse ``k`` is not into a wall."""
+    here = positions[k, i]
+    for action in range(deltas.size):
+        out[U(a), U(b), U(action)] = not walls[U(k), U(here + deltas[action])]
 
 
 @njit(cache=True)
-def encode_local(ks, robots, positions, goals, done, park, grid, pad, width, out):
-    """The window of radius ``pad`` (blocked, other robots, goal clipped onto it) into ``out[j]`` (flat, float32)."""
-    side = 2 * pad + 1
-    area = side * side
+def encode(ks, robots, mode, park, grid, positions, goals, done, rc, pad, rows, cols, width, out):
+    """Robot ``robots[j]`` of warehouse ``ks[j]``'s observation into ``out[j, 0]`` (flat, int8 or float32)."""
     for j in range(ks.size):
-        k, i = ks[j], robots[j]
-        corner = positions[k, i] - pad * width - pad
-        for r in range(side):
-            for c in range(side):
-                code = grid[k, corner + r * width + c]
-                out[j, r * side + c] = code == OBSTACLE
-                out[j, area + r * side + c] = code == ROBOT
-                out[j, 2 * area + r * side + c] = 0.0
-        if park or not done[k, i]:
-            out[j, area + pad * side + pad] = 0.0
-        row, col = divmod(positions[k, i], width)
-        goal_row, goal_col = divmod(goals[k, i], width)
-        dr = min(max(goal_row - row, -pad), pad) + pad
-        dc = min(max(goal_col - col, -pad), pad) + pad
-        out[j, 2 * area + dr * side + dc] = 1.0
+        if mode == PAPER:
+            paper_interior(grid, ks[j], pad, rows, cols, width, out, j, 0)
+        observe_one(mode, park, grid, positions, goals, done, rc, ks[j], robots[j], pad, rows, cols, width, out, j, 0)
 
 
 @njit(cache=True)
 def action_masks(ks, robots, positions, walls, deltas, out):
-    """int8 ``out[j, a]``: 1 where action ``a`` of robot ``robots[j]`` of warehouse ``ks[j]`` is not into a wall."""
+    """int8 ``out[j, 0, a]``: 1 where action ``a`` of robot ``robots[j]`` of warehouse ``ks[j]`` is not into a wall."""
     for j in range(ks.size):
-        here = positions[ks[j], robots[j]]
-        for a in range(deltas.size):
-            out[j, a] = not walls[ks[j], here + deltas[a]]
+        mask_one(walls, positions, deltas, ks[j], robots[j], out, j, 0)
+
+
+@njit(inline="always")
+def observe_warehouse(k, first, out, words, masks, mode, park, grid, positions, goals, done, walls, deltas, rc, pad,
+                      rows, cols, width):
+    """Robots ``first..`` of warehouse ``k`` into ``out[k, j]`` (flat) and their masks into ``masks[k, j]`` (if any).
+
+    ``"paper"`` copies the first robot's grid to the others, as int32 words
+    through ``words`` (``out`` viewed as int32, or empty: bytes) where each
+    observation is whole words, 2.5x faster.
+    """
+    if mode == PAPER:
+        paper_interior(grid, k, pad, rows, cols, width, out, k, 0)
+        for j in range(1, out.shape[1]):
+            if words.shape[0]:
+                for c in range(words.shape[2]):
+                    words[U(k), U(j), U(c)] = words[U(k), 0, U(c)]
+            else:
+                for c in range(out.shape[2]):
+                    out[U(k), U(j), U(c)] = out[U(k), 0, U(c)]
+    for j in range(out.shape[1]):
+        observe_one(mode, park, grid, positions, goals, done, rc, k, first + j, pad, rows, cols, width, out, k, j)
+        if masks.shape[0]:
+            mask_one(walls, positions, deltas, k, first + j, masks, k, j)
+
+
+@njit(cache=True)
+def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
+    """A ``VectorWarehouse`` call in warehouses ``ks``: 0, or 1 (an action not in 0..3), 2 (a cycle under way).
+
+    ``play`` 1 is ``step`` (a cycle, ``actions`` ``(K, N)``), 2 ``step_turn``
+    (``(K, 1)``), 0 only the live infos and observations (after a reset, with
+    the delivery points). A warehouse whose episode ends gets its final infos
+    and, with ``auto_reset``, its reset (else the caller resets it and calls
+    again with ``play`` 0). ``rules`` is ``(deltas, rewards and reward_closer,
+    params, coordinates)``; ``outputs`` ``(rewards, terminations,
+    truncations, active, episode_end, obs, obs_masks, position,
+    delivery_point, info_masks, obs as int32 words or empty)``, observations flat: ``(K, N, size)``, or
+    ``(K, 1, size)`` for the robot whose turn it is; ``finals`` the
+    ``final_*`` infos; empty masks are left out. Before anything changes, the
+    actions are checked and, for ``step``, that no cycle is under way. The
+    moves, the live infos and the observations are three passes over ``ks``
+    (one loop each compiles to faster code than one loop doing all three).
+    """
+    (turn, grid, positions, goals, distances, done, acting, moves, collisions, returns, delivered_cycle, cycle,
+     arrived, walls, spawns) = state
+    deltas, table, params, rc = rules
+    remove, max_cycles, fixed_agents, closer = params[0] != 0, params[1], params[2] != 0, table[3]
+    mode, park, pad, rows, cols, width = params[3], params[4] != 0, params[5], params[6], params[7], params[8]
+    (rewards, terminations, truncations, active, episode_end, obs, obs_masks, position, delivery_point, masks,
+     words) = outputs
+    (final_obs, final_masks, final_return, final_moves, final_collisions, final_delivered, final_success,
+     final_cycles, final_makespan, final_sum_of_costs) = finals
+    n = acting.shape[1]
+    if play:
+        flat, bad = actions.reshape(-1), False
+        for x in range(flat.size):
+            bad |= U(flat[U(x)]) >= U(deltas.size)  # negative actions too, as unsigned
+        if bad:
+            return 1
+    if play == 1:
+        for k in ks:
+            first = 0
+            for j in range(n):
+                if acting[U(k), U(j)]:
+                    first = j
+                    break
+            if turn[U(k)] != first:
+                return 2
+    for k in ks:
+        w = U(k)
+        if not play:
+            for j in range(n):
+                goal = goals[w, U(j)]
+                delivery_point[w, U(j), 0], delivery_point[w, U(j), 1] = rc[goal, 0], rc[goal, 1]
+            continue
+        for j in range(n):
+            u = U(j)
+            if active.shape[0]:
+                active[w, u] = acting[w, u]
+            rewards[w, u], terminations[w, u], truncations[w, u] = 0.0, False, False
+        first = 0 if play == 1 else turn[w]
+        for j in range(first, first + actions.shape[1]):
+            u = U(j)
+            if not acting[w, u] or done[w, u]:
+                continue
+            here = positions[w, u]
+            there = here + deltas[U(actions[w, U(j - first)])]
+            free = grid[w, U(there)] == EMPTY
+            delivered = free and there == goals[w, u]
+            reward = table[np.int64(free) + np.int64(delivered)]
+            target = there if free else here
+            grid[w, U(here)] = EMPTY
+            grid[w, U(target)] = EMPTY if remove and delivered else ROBOT
+            positions[w, u] = target
+            if distances.shape[0]:
+                reward += closer * (distances[w, u, U(here)] - distances[w, u, U(target)]) if free else 0.0
+            moves[w, u] += 1
+            collisions[w, u] += not free
+            done[w, u] = delivered
+            delivered_cycle[w, u] = cycle[w] + 1 if delivered else 0
+            arrived[w] |= delivered
+            returns[w, u] += reward
+            rewards[w, u] = reward
+        over = True
+        for j in range(n if play == 1 else first + 1, n):
+            if acting[w, U(j)]:
+                turn[w] = j
+                over = False
+                break
+        if over:  # the cycle closes
+            cycle[w] += 1
+            truncate = cycle[w] >= max_cycles
+            all_done = True
+            for j in range(n):
+                all_done &= done[w, U(j)]
+            turn[w] = 0
+            for j in range(n):
+                u = U(j)
+                ending = acting[w, u] and (truncate or (all_done if fixed_agents else done[w, u]))
+                terminations[w, u] = ending and done[w, u]
+                truncations[w, u] = ending and not done[w, u]
+                acting[w, u] &= not ending
+                if acting[w, u] and over:
+                    turn[w] = j
+                    over = False
+            arrived[w] = False
+        episode_end[k] = over
+        if not over or not final_obs.shape[0]:
+            continue
+        observe_warehouse(k, 0, final_obs, words[:0], final_masks, mode, park, grid, positions, goals, done, walls, deltas, rc,
+                          pad, rows, cols, width)
+        success, makespan, cost = True, 0, 0
+        for i in range(n):
+            final_return[k, i], final_moves[k, i] = returns[k, i], moves[k, i]
+            final_collisions[k, i], final_delivered[k, i] = collisions[k, i], done[k, i]
+            success &= done[k, i]
+            makespan, cost = max(makespan, delivered_cycle[k, i]), cost + moves[k, i]
+        final_success[k], final_cycles[k] = success, cycle[k]
+        final_makespan[k], final_sum_of_costs[k] = (makespan, cost) if success else (-1, -1)
+        if auto_reset:
+            for cell in range(grid.shape[1]):
+                grid[k, cell] = OBSTACLE if walls[k, cell] else EMPTY
+            for i in range(n):
+                grid[k, spawns[k, i]] = ROBOT
+                positions[k, i], acting[k, i], done[k, i] = spawns[k, i], True, False
+                moves[k, i], collisions[k, i], returns[k, i], delivered_cycle[k, i] = 0, 0, 0.0, 0
+            cycle[k], turn[k], arrived[k] = 0, 0, False
+    if not obs.shape[0]:
+        return 0
+    for k in ks:
+        for i in range(n):
+            here = positions[U(k), U(i)]
+            position[U(k), U(i), 0], position[U(k), U(i), 1] = rc[U(here), 0], rc[U(here), 1]
+            if masks.shape[0]:
+                mask_one(walls, positions, deltas, k, i, masks, k, i)
+    turn_only = obs.shape[1] != n
+    if mode == PAPER:
+        for k in ks:
+            observe_warehouse(k, turn[k] if turn_only else 0, obs, words, obs_masks, PAPER, park, grid, positions, goals,
+                              done, walls, deltas, rc, pad, rows, cols, width)
+    else:
+        for k in ks:
+            observe_warehouse(k, turn[k] if turn_only else 0, obs, words, obs_masks, mode, park, grid, positions, goals,
+                              done, walls, deltas, rc, pad, rows, cols, width)
+    return 0

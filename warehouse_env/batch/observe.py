@@ -39,16 +39,9 @@ def encode(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, out: 
     if rules.backend == "numba":
         from warehouse_env.batch import kernels
 
-        flat = out.reshape(ks.size, -1)
-        if mode == "paper":
-            kernels.encode_paper(ks, robots, state.positions, state.grid, p, rows, cols, rules.width,
-                                 out.reshape(-1))
-        elif mode == "channels":
-            kernels.encode_channels(ks, robots, state.positions, state.goals, state.done, park, state.grid, p,
-                                    rows, cols, rules.width, flat)
-        else:
-            kernels.encode_local(ks, robots, state.positions, state.goals, state.done, park, state.grid, p,
-                                 rules.width, flat)
+        rc = kernels.coordinates(rows, cols, p, rules.width)
+        kernels.encode(ks, robots, kernels.MODES[mode], park, state.grid, state.positions, state.goals, state.done, rc,
+                       p, rows, cols, rules.width, out.reshape(ks.size, 1, -1))
         return
     m = np.arange(ks.size)
     positions = state.positions[ks, robots]
@@ -90,7 +83,7 @@ def action_masks(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray)
         from warehouse_env.batch import kernels
 
         out = np.empty((ks.size, rules.deltas.size), dtype=np.int8)
-        kernels.action_masks(ks, robots, state.positions, state.walls, rules.deltas, out)
+        kernels.action_masks(ks, robots, state.positions, state.walls, rules.deltas, out.reshape(ks.size, 1, -1))
         return out
     targets = state.positions[ks, robots][:, None] + rules.deltas
     return (~state.walls[ks[:, None], targets]).view(np.int8)

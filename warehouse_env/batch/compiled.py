@@ -1,0 +1,79 @@
+"""The numba backend of :class:`warehouse_env.VectorWarehouse`: each call is one :func:`kernels.step`.
+
+:class:`CompiledCalls` binds the simulator's state and preallocated outputs
+once, as the tuples the kernel takes, so a call passes them without building
+anything; the kernel plays the cycle or turn, writes the final infos and
+resets the warehouses whose episode ended, and writes the live infos and
+every observation in place, warehouse by warehouse. Imported only where
+numba runs it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from warehouse_env.batch import kernels
+from warehouse_env.batch.rules import Rules, State, reset
+
+
+def _flat(observations, lead: int):
+    """``(observation (K, lead, size), masks (K, lead, 4) or empty)`` views of a batch of observations."""
+    if isinstance(observations, dict):
+        obs, masks = observations["observation"], observations["action_mask"]
+        return obs.reshape(obs.shape[0], lead, -1), masks.reshape(masks.shape[0], lead, -1)
+    return observations.reshape(observations.shape[0], lead, -1), kernels.NO_MASKS
+
+
+def _words(obs: np.ndarray) -> np.ndarray:
+    """``obs`` ``(K, R, size)`` viewed as int32 words, where each observation is whole words (else empty)."""
+    if obs.shape[2] * obs.itemsize % 4:
+        return kernels.NO_WORDS
+    return obs.view(np.int32)
+
+
+class CompiledCalls:
+    """``step``, ``step_turn`` and the post-reset refresh of a ``VectorWarehouse`` as single kernel calls.
+
+    ``observations`` and ``turn_observations`` are the simulator's outputs
+    (arrays or dicts with ``"action_mask"``), ``infos`` its infos dict; all
+    are written in place, never reallocated.
+    """
+
+    def __init__(self, rules: Rules, state: State, observations, turn_observations, rewards, terminations,
+                 truncations, infos: dict):
+        n = rules.n_robots
+        self._rules, self._state = rules, state
+        self._auto_reset = rules.config.random_maps is None
+        self._all = np.arange(state.cycle.size)
+        self._state_args, self._rules_args = kernels.state_arguments(state), kernels.rules_arguments(rules.config)
+        masks = infos["action_mask"].reshape(-1, n, 4) if "action_mask" in infos else kernels.NO_MASKS
+        final_obs = {"observation": infos["final_observation"], "action_mask": infos["final_action_mask"]} \
+            if "final_action_mask" in infos else infos["final_observation"]
+        self._finals = (*_flat(final_obs, n), *(infos[f"final_{name}"] for name in (
+            "return", "moves", "collisions", "delivered", "success", "cycles", "makespan", "sum_of_costs")))
+        live = (rewards, terminations, truncations, infos["active"], infos["episode_end"])
+        self._outputs = {}
+        for turn, given in ((False, observations), (True, turn_observations)):
+            obs, obs_masks = _flat(given, 1 if turn else n)
+            self._outputs[turn] = (*live, obs, obs_masks, infos["position"], infos["delivery_point"], masks, _words(obs))
+
+    def refresh(self, ks: np.ndarray, turn: bool = False) -> None:
+        """Live infos (delivery points included) and observations of warehouses ``ks`` after their reset."""
+        kernels.step(ks, 0, True, _NO_ACTIONS, self._state_args, self._rules_args, self._outputs[turn], self._finals)
+
+    def play(self, actions: np.ndarray, turn: bool, rngs: list | None) -> int:
+        """A cycle (``actions`` int ``(K, N)``) or a turn (``(K,)``): 0, or the kernel's error code (nothing changed)."""
+        actions = np.ascontiguousarray(actions, dtype=np.intp).reshape(self._all.size, -1)
+        outputs = self._outputs[turn]
+        code = kernels.step(self._all, 2 if turn else 1, self._auto_reset, actions, self._state_args,
+                            self._rules_args, outputs, self._finals)
+        if code or self._auto_reset:
+            return code
+        over = np.flatnonzero(outputs[4])
+        if over.size:
+            reset(self._rules, self._state, over, rngs)
+            self.refresh(over, turn)
+        return 0
+
+
+_NO_ACTIONS = np.zeros((0, 1), dtype=np.intp)
