@@ -13,11 +13,11 @@ from gymnasium.utils import seeding
 
 from warehouse_env import batch
 from warehouse_env.batch.features import Boards, boards_of
+from warehouse_env.batch.numpy_calls import FINAL_ROBOT, NumpyCalls
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import N_ACTIONS
 from warehouse_env.env import make_config
 
-_FINAL_ROBOT = ("return", "moves", "collisions", "delivered")
 _FINAL_ENV = ("success", "cycles", "makespan", "sum_of_costs")
 
 
@@ -85,16 +85,14 @@ class VectorWarehouse:
         self.backend = self._rules.backend
         """``"numba"`` or ``"numpy"``: who runs the hot paths."""
         self._state = batch.new_state(self._rules, self.num_envs)
-        self._mode_shape, self._mode_dtype = batch.observation_shape(self._rules)
-        self.observation_shape = (int(np.prod(self._mode_shape)),) if config.flatten else self._mode_shape
+        mode_shape, mode_dtype = batch.observation_shape(self._rules)
+        self.observation_shape = (int(np.prod(mode_shape)),) if config.flatten else mode_shape
         """One robot's observation array (``"observation"`` with ``mask_in_observation``)."""
-        self.observation_dtype = np.dtype(np.float32 if config.flatten else self._mode_dtype)
+        self.observation_dtype = np.dtype(np.float32 if config.flatten else mode_dtype)
         self._rngs: list | None = None
         self._started = False
         k, n = self.num_envs, self.num_robots
         self._all = np.arange(k)
-        self._every_robot = (self._all.repeat(n), np.tile(np.arange(n), k))
-        """``(ks, robots)`` listing every robot of every warehouse, warehouse by warehouse."""
         self._obs = self._new_observations((k, n))
         self._turn_obs = self._new_observations((k,))
         self._rewards = np.zeros((k, n))
@@ -113,17 +111,18 @@ class VectorWarehouse:
             self._infos["final_observation"], self._infos["final_action_mask"] = final.values()
         else:
             self._infos["final_observation"] = final
-        for name, like in zip(_FINAL_ROBOT, (self._state.returns, self._state.moves, self._state.collisions, self._state.done)):
+        for name, like in zip(FINAL_ROBOT, (self._state.returns, self._state.moves, self._state.collisions, self._state.done)):
             self._infos[f"final_{name}"] = np.zeros_like(like)
         for name in _FINAL_ENV:
             self._infos[f"final_{name}"] = np.zeros(k, dtype=bool if name == "success" else np.int64)
-        self._compiled = None
-        """The numba backend's calls (:class:`~warehouse_env.batch.compiled.CompiledCalls`): one kernel each."""
         if self.backend == "numba":
-            from warehouse_env.batch.compiled import CompiledCalls
-
-            self._compiled = CompiledCalls(self._rules, self._state, self._obs, self._turn_obs, self._rewards,
-                                           self._terminations, self._truncations, self._infos)
+            from warehouse_env.batch.compiled import CompiledCalls as Calls
+        else:
+            Calls = NumpyCalls
+        self._calls = Calls(self._rules, self._state, self._obs, self._turn_obs, self._rewards, self._terminations,
+                            self._truncations, self._infos)
+        """The backend's calls: :class:`~warehouse_env.batch.compiled.CompiledCalls` (one kernel call each) or
+        :class:`~warehouse_env.batch.numpy_calls.NumpyCalls`."""
 
     def _new_observations(self, lead: tuple[int, ...]):
         obs = np.zeros(lead + self.observation_shape, dtype=self.observation_dtype)
@@ -166,26 +165,13 @@ class VectorWarehouse:
         self._started = True
         self._infos["episode_end"][:] = False
         self._infos["active"][:] = True
-        if self._compiled is not None:
-            self._compiled.refresh(self._all)
-        else:
-            self._update_infos(self._all)
-            self._observe_all(self._all, self._obs)
+        self._calls.refresh(self._all)
         return self._obs, self._infos
 
     def step(self, actions: np.ndarray):
         """One cycle in every warehouse (the parallel env's ``step``); see the class docstring."""
         actions = self._checked(actions, (self.num_envs, self.num_robots), "step")
-        state, rules = self._state, self._rules
-        if self._compiled is not None:
-            self._failed(self._compiled.play(actions, False, self._rngs), actions, "step")
-        else:
-            self._check_values(actions, "step")
-            if (state.turn != state.acting.argmax(axis=1)).any():
-                self._failed(2, actions, "step")
-            self._infos["active"][:] = state.acting
-            self._finish(batch.play_cycle(rules, state, actions, self._rewards, self._terminations, self._truncations))
-            self._observe_all(self._all, self._obs)
+        self._failed(self._calls.play(actions, False, self._rngs), actions, "step")
         return self._obs, self._rewards, self._terminations, self._truncations, self._infos
 
     def step_turn(self, actions: np.ndarray):
@@ -200,14 +186,7 @@ class VectorWarehouse:
         (which this simulator does not need).
         """
         actions = self._checked(actions, (self.num_envs,), "step_turn")
-        state, rules = self._state, self._rules
-        if self._compiled is not None:
-            self._failed(self._compiled.play(actions, True, self._rngs), actions, "step_turn")
-        else:
-            self._check_values(actions, "step_turn")
-            self._infos["active"][:] = state.acting
-            self._finish(batch.play_turn(rules, state, actions, self._rewards, self._terminations, self._truncations))
-            self._observe(self._all, state.turn, self._turn_obs)
+        self._failed(self._calls.play(actions, True, self._rngs), actions, "step_turn")
         return self._turn_obs, self._rewards, self._terminations, self._truncations, self._infos
 
     def episode_summary(self, k: int) -> dict:
@@ -227,61 +206,8 @@ class VectorWarehouse:
             "sum_of_costs": int(s.moves[k].sum()) if success else None,
         }
 
-    def _finish(self, over: np.ndarray) -> None:
-        """The episodes of warehouses ``over`` ended: their final infos, then auto-reset; the live infos."""
-        state, infos = self._state, self._infos
-        infos["episode_end"][:] = False
-        if over.size:
-            infos["episode_end"][over] = True
-            final = self._new_observations((over.size, self.num_robots))
-            self._observe_all(over, final)
-            if self.config.mask_in_observation:
-                infos["final_observation"][over], infos["final_action_mask"][over] = final.values()
-            else:
-                infos["final_observation"][over] = final
-            for name, value in zip(_FINAL_ROBOT, (state.returns, state.moves, state.collisions, state.done)):
-                infos[f"final_{name}"][over] = value[over]
-            success = state.done[over].all(axis=1)
-            infos["final_success"][over] = success
-            infos["final_cycles"][over] = state.cycle[over]
-            infos["final_makespan"][over] = np.where(success, state.delivered_cycle[over].max(axis=1), -1)
-            infos["final_sum_of_costs"][over] = np.where(success, state.moves[over].sum(axis=1), -1)
-            batch.reset(self._rules, state, over, self._rngs)
-        self._update_infos(over)
-
-    def _update_infos(self, reset: np.ndarray) -> None:
-        """Refresh the live infos; the delivery points only of warehouses ``reset`` (they change only there)."""
-        infos, rules, state = self._infos, self._rules, self._state
-        infos["delivery_point"][reset] = batch.row_col(rules, state.goals[reset])
-        batch.row_col(rules, state.positions, out=infos["position"])
-        if "action_mask" in infos:
-            masks = batch.action_masks(rules, state, *self._every_robot)
-            infos["action_mask"][:] = masks.reshape(infos["action_mask"].shape)
-
-    def _observe_all(self, ks: np.ndarray, out) -> None:
-        """Every robot's observation in warehouses ``ks`` into ``out`` ``(len(ks), robots, ...)``."""
-        n = self.num_robots
-        if ks is self._all:
-            self._observe(*self._every_robot, out)
-        else:
-            self._observe(ks.repeat(n), np.tile(np.arange(n), ks.size), out)
-
-    def _observe(self, ks: np.ndarray, robots: np.ndarray, out) -> None:
-        """Robot ``robots[j]`` of warehouse ``ks[j]``'s observation into ``out``, viewed as ``(len(ks), ...)``."""
-        if isinstance(out, dict):
-            mask = out["action_mask"]
-            mask.reshape(-1, N_ACTIONS)[:] = batch.action_masks(self._rules, self._state, ks, robots)
-            out = out["observation"]
-        target = out.reshape(ks.size, *self._mode_shape) if out.dtype == self._mode_dtype else None
-        if target is None:
-            target = np.empty((ks.size, *self._mode_shape), dtype=self._mode_dtype)
-            batch.encode(self._rules, self._state, ks, robots, target)
-            out.reshape(ks.size, -1)[:] = target.reshape(ks.size, -1)
-        else:
-            batch.encode(self._rules, self._state, ks, robots, target)
-
     def _checked(self, actions, shape: tuple[int, ...], method: str) -> np.ndarray:
-        """``actions`` as an int array of ``shape``, or a clear error (nothing changed yet; values: :meth:`_check_values`)."""
+        """``actions`` as an int array of ``shape``, or a clear error (nothing changed yet; the values: :meth:`_failed`)."""
         if not self._started:
             raise RuntimeError(f"call reset() before {method}()")
         actions = np.asarray(actions)
@@ -292,16 +218,11 @@ class VectorWarehouse:
         return actions
 
     @staticmethod
-    def _check_values(actions: np.ndarray, method: str) -> None:
-        """A clear error unless every action is in 0..3."""
-        if actions.size and not 0 <= actions.min() <= actions.max() < N_ACTIONS:
-            bad = tuple(int(x) for x in np.argwhere((actions < 0) | (actions >= N_ACTIONS))[0])
-            raise ValueError(f"{method} actions must be in 0..3 (ignored entries too), got {actions[bad]} at index {bad}")
-
-    def _failed(self, code: int, actions: np.ndarray, method: str) -> None:
+    def _failed(code: int, actions: np.ndarray, method: str) -> None:
         """Raise the error of a call refused with ``code`` (1: an action not in 0..3, 2: a cycle under way)."""
         if code == 1:
-            self._check_values(actions, method)
+            bad = tuple(int(x) for x in np.argwhere((actions < 0) | (actions >= N_ACTIONS))[0])
+            raise ValueError(f"{method} actions must be in 0..3 (ignored entries too), got {actions[bad]} at index {bad}")
         if code:
             raise RuntimeError("a cycle is under way (step_turn was called): finish it with step_turn before step")
 
