@@ -3,8 +3,11 @@
 :mod:`~warehouse_env.batch.rules` holds the state and the moves, cycles and
 resets; :mod:`~warehouse_env.batch.observe` the observation modes and the
 action mask; :mod:`~warehouse_env.batch.kernels` (imported only where numba
-runs them) their compiled hot paths. :func:`warehouse_env.vector_env` is the
-public API over them.
+runs them) their compiled hot paths, called through
+:mod:`~warehouse_env.batch.compiled`. :func:`warehouse_env.vector_env` is the
+public API over them, each of its calls one compiled call
+(:class:`~warehouse_env.batch.compiled.CompiledCalls`) or plain numpy calls
+(:class:`~warehouse_env.batch.numpy_calls.NumpyCalls`).
 """
 
 from warehouse_env.batch.observe import action_masks, encode, observation_shape

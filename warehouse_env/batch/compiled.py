@@ -1,4 +1,4 @@
-"""The numba backend of :class:`warehouse_env.VectorWarehouse`: each call is one :func:`kernels.step`.
+"""The numba backend: :class:`warehouse_env.VectorWarehouse`'s calls and the core's cycles as :func:`kernels.step`.
 
 :class:`CompiledCalls` binds the simulator's state and preallocated outputs
 once, as the tuples the kernel takes, so a call passes them without building
@@ -10,10 +10,63 @@ numba runs it.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from warehouse_env.batch import kernels
-from warehouse_env.batch.rules import Rules, State, reset
+from warehouse_env.batch.rules import Rules, State, reset, rules_of
+
+
+def play(rules, state, actions, rewards, terminations, truncations, whole_cycle: bool):
+    """``play_cycle`` (``actions`` ``(K, N)``) or ``play_turn`` (``(K, 1)``): :func:`kernels.step` without
+    observations; the warehouses whose episode is over."""
+    k, n = state.acting.shape
+    over, active = np.empty(k, dtype=bool), np.empty((0, n), dtype=bool)
+    outputs = (rewards, terminations, truncations, active, over, _NO_OBS, NO_MASKS, _NO_CELLS, _NO_CELLS, NO_MASKS,
+               NO_WORDS)
+    code = kernels.step(np.arange(k), 1 if whole_cycle else 2, False, np.ascontiguousarray(actions, dtype=np.intp),
+                        state_arguments(state), rules_arguments(rules.config), outputs, _NO_FINALS)
+    if code == 1:
+        raise ValueError("actions must be in 0..3 (0 right, 1 left, 2 up, 3 down)")
+    if code == 2:
+        raise RuntimeError("a cycle is under way (play_turn was called): finish it with play_turn before play_cycle")
+    return np.flatnonzero(over)
+
+
+def state_arguments(state) -> tuple:
+    """The :class:`State`'s arrays as :func:`kernels.step` takes them."""
+    distances = np.zeros((0, 0, 0), dtype=np.int32) if state.distances is None else state.distances
+    return (state.turn, state.grid, state.positions, state.goals, distances, state.done, state.acting, state.moves,
+            state.collisions, state.returns, state.delivered_cycle, state.cycle, state.arrived, state.walls,
+            state.spawns)
+
+
+@lru_cache(maxsize=64)
+def rules_arguments(config) -> tuple:
+    """``(deltas, rewards and reward_closer, params, coordinates)`` of ``config``'s rules, as :func:`kernels.step`
+    takes them
+    (cached: computing them costs more than a cycle at small K)."""
+    rules = rules_of(config, "numpy")
+    params = np.array([config.finished == "remove", config.max_cycles, config.fixed_agents, kernels.MODES[config.observation],
+                       config.finished == "park", rules.pad, rules.rows, rules.cols, rules.width], dtype=np.int64)
+    table = np.append(rules.rewards, float(config.reward_closer))
+    return rules.deltas, table, params, coordinates(rules.rows, rules.cols, rules.pad, rules.width)
+
+
+def coordinates(rows: int, cols: int, pad: int, width: int) -> np.ndarray:
+    """int ``(cells, 2)``: the ``(row, col)`` of every padded cell (a lookup instead of a division per robot)."""
+    cells = np.arange((rows + 2 * pad) * width)
+    return np.stack([cells // width - pad, cells % width - pad], axis=1)
+
+
+NO_MASKS = np.zeros((0, 1, 4), dtype=np.int8)
+"""Masks left out (:func:`kernels.step` writes none)."""
+NO_WORDS = np.zeros((0, 1, 0), dtype=np.int32)
+_NO_OBS = np.zeros((0, 1, 0), dtype=np.int8)
+_NO_CELLS = np.zeros((0, 1, 2), dtype=np.intp)
+_NO_FINALS = (_NO_OBS, NO_MASKS, np.zeros((0, 1)), *(np.zeros((0, 1), dtype=np.int64),) * 2,
+              np.zeros((0, 1), dtype=bool), np.zeros(0, dtype=bool), *(np.zeros(0, dtype=np.int64),) * 3)
 
 
 def _flat(observations, lead: int):
@@ -21,13 +74,13 @@ def _flat(observations, lead: int):
     if isinstance(observations, dict):
         obs, masks = observations["observation"], observations["action_mask"]
         return obs.reshape(obs.shape[0], lead, -1), masks.reshape(masks.shape[0], lead, -1)
-    return observations.reshape(observations.shape[0], lead, -1), kernels.NO_MASKS
+    return observations.reshape(observations.shape[0], lead, -1), NO_MASKS
 
 
 def _words(obs: np.ndarray) -> np.ndarray:
     """``obs`` ``(K, R, size)`` viewed as int32 words, where each observation is whole words (else empty)."""
     if obs.shape[2] * obs.itemsize % 4:
-        return kernels.NO_WORDS
+        return NO_WORDS
     return obs.view(np.int32)
 
 
@@ -45,8 +98,8 @@ class CompiledCalls:
         self._rules, self._state = rules, state
         self._auto_reset = rules.config.random_maps is None
         self._all = np.arange(state.cycle.size)
-        self._state_args, self._rules_args = kernels.state_arguments(state), kernels.rules_arguments(rules.config)
-        masks = infos["action_mask"].reshape(-1, n, 4) if "action_mask" in infos else kernels.NO_MASKS
+        self._state_args, self._rules_args = state_arguments(state), rules_arguments(rules.config)
+        masks = infos["action_mask"].reshape(-1, n, 4) if "action_mask" in infos else NO_MASKS
         final_obs = {"observation": infos["final_observation"], "action_mask": infos["final_action_mask"]} \
             if "final_action_mask" in infos else infos["final_observation"]
         self._finals = (*_flat(final_obs, n), *(infos[f"final_{name}"] for name in (

@@ -1,25 +1,24 @@
 """The batch core's hot paths compiled with numba: loops over the warehouses instead of numpy calls.
 
-Each kernel is the exact counterpart of a plain-numpy path of
-:mod:`~warehouse_env.batch.rules`, :mod:`~warehouse_env.batch.observe` or
-:class:`warehouse_env.VectorWarehouse`, called when :attr:`Rules.backend` is
-``"numba"``; the arrays are the :class:`State`'s, passed one by one
-(``distances`` is an empty ``(0, 0, 0)`` array without ``reward_closer``).
-The per-warehouse and per-robot pieces (``play_one``, ``observe_one``, ...)
-are inlined into the loops that call them, all in this one file, so that
-numba's cache (``cache=True``: next to this file, or under
-``NUMBA_CACHE_DIR``; compiled once, then loaded) is invalidated whenever any
-of them changes. :func:`step` is the whole of a ``VectorWarehouse`` call.
+:func:`step` is a whole ``VectorWarehouse`` call, and with no observations
+the batch core's ``play_cycle`` and ``play_turn``: the exact counterpart of
+the plain-numpy paths of :mod:`~warehouse_env.batch.rules`,
+:mod:`~warehouse_env.batch.observe` and
+:class:`~warehouse_env.batch.numpy_calls.NumpyCalls`; :func:`encode` and
+:func:`action_masks` those of ``observe``. :mod:`~warehouse_env.batch.compiled`
+passes them the :class:`State`'s arrays. Everything compiled lives in this
+one file: numba's cache (``cache=True``: next to this file, or under
+``NUMBA_CACHE_DIR``; compiled once, then loaded) notices a change only in the
+file of the function it caches. The per-robot pieces are inlined
+(``inline="always"``); the moves are written out in :func:`step` itself,
+since an inlined call passing the ~20 state arrays measured 40% slower.
 """
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 from numba import njit
 
-from warehouse_env.batch.rules import rules_of
 from warehouse_env.core import EMPTY, OBSTACLE, ROBOT, SELF
 
 PAPER, CHANNELS, LOCAL = 0, 1, 2
@@ -27,55 +26,6 @@ MODES = {"paper": PAPER, "channels": CHANNELS, "local": LOCAL}
 """The observation modes' codes."""
 U = np.uint64
 """Unsigned indices in the copy loops: numba then skips its negative-index check, 3x to 6x slower there."""
-
-
-def play(rules, state, actions, rewards, terminations, truncations, whole_cycle: bool):
-    """``play_cycle`` (``actions`` ``(K, N)``) or ``play_turn`` (``(K, 1)``): :func:`step` without observations."""
-    k, n = state.acting.shape
-    over, active = np.empty(k, dtype=bool), np.empty((0, n), dtype=bool)
-    outputs = (rewards, terminations, truncations, active, over, _NO_OBS, NO_MASKS, _NO_CELLS, _NO_CELLS, NO_MASKS,
-               NO_WORDS)
-    code = step(np.arange(k), 1 if whole_cycle else 2, False, np.ascontiguousarray(actions, dtype=np.intp),
-                state_arguments(state), rules_arguments(rules.config), outputs, _NO_FINALS)
-    if code == 1:
-        raise ValueError("actions must be in 0..3 (0 right, 1 left, 2 up, 3 down)")
-    if code == 2:
-        raise RuntimeError("a cycle is under way (play_turn was called): finish it with play_turn before play_cycle")
-    return np.flatnonzero(over)
-
-
-def state_arguments(state) -> tuple:
-    """The :class:`State`'s arrays as :func:`step` takes them."""
-    distances = np.zeros((0, 0, 0), dtype=np.int32) if state.distances is None else state.distances
-    return (state.turn, state.grid, state.positions, state.goals, distances, state.done, state.acting, state.moves,
-            state.collisions, state.returns, state.delivered_cycle, state.cycle, state.arrived, state.walls,
-            state.spawns)
-
-
-@lru_cache(maxsize=64)
-def rules_arguments(config) -> tuple:
-    """``(deltas, rewards and reward_closer, params, coordinates)`` of ``config``'s rules, as :func:`step` takes them
-    (cached: computing them costs more than a cycle at small K)."""
-    rules = rules_of(config, "numpy")
-    params = np.array([config.finished == "remove", config.max_cycles, config.fixed_agents, MODES[config.observation],
-                       config.finished == "park", rules.pad, rules.rows, rules.cols, rules.width], dtype=np.int64)
-    table = np.append(rules.rewards, float(config.reward_closer))
-    return rules.deltas, table, params, coordinates(rules.rows, rules.cols, rules.pad, rules.width)
-
-
-def coordinates(rows: int, cols: int, pad: int, width: int) -> np.ndarray:
-    """int ``(cells, 2)``: the ``(row, col)`` of every padded cell (a lookup instead of a division per robot)."""
-    cells = np.arange((rows + 2 * pad) * width)
-    return np.stack([cells // width - pad, cells % width - pad], axis=1)
-
-
-NO_MASKS = np.zeros((0, 1, 4), dtype=np.int8)
-NO_WORDS = np.zeros((0, 1, 0), dtype=np.int32)
-"""Masks left out (:func:`step` writes none)."""
-_NO_OBS = np.zeros((0, 1, 0), dtype=np.int8)
-_NO_CELLS = np.zeros((0, 1, 2), dtype=np.intp)
-_NO_FINALS = (_NO_OBS, NO_MASKS, np.zeros((0, 1)), *(np.zeros((0, 1), dtype=np.int64),) * 2,
-              np.zeros((0, 1), dtype=bool), np.zeros(0, dtype=bool), *(np.zeros(0, dtype=np.int64),) * 3)
 
 
 @njit(inline="always")

@@ -37,9 +37,9 @@ def encode(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, out: 
     mode, park = rules.config.observation, rules.config.finished == "park"
     p, rows, cols = rules.pad, rules.rows, rules.cols
     if rules.backend == "numba":
-        from warehouse_env.batch import kernels
+        from warehouse_env.batch import compiled, kernels
 
-        rc = kernels.coordinates(rows, cols, p, rules.width)
+        rc = compiled.rules_arguments(rules.config)[3]
         kernels.encode(ks, robots, kernels.MODES[mode], park, state.grid, state.positions, state.goals, state.done, rc,
                        p, rows, cols, rules.width, out.reshape(ks.size, 1, -1))
         return

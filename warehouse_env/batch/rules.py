@@ -236,9 +236,9 @@ def play_cycle(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndar
     warehouses whose episode is over (no robot acting).
     """
     if rules.backend == "numba":
-        from warehouse_env.batch import kernels
+        from warehouse_env.batch import compiled
 
-        return kernels.play(rules, state, actions, rewards, terminations, truncations, whole_cycle=True)
+        return compiled.play(rules, state, actions, rewards, terminations, truncations, whole_cycle=True)
     rewards[:] = 0.0
     for i in range(rules.n_robots):
         ks = np.flatnonzero(state.acting[:, i] & ~state.done[:, i])
@@ -257,9 +257,9 @@ def play_turn(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndarr
     the warehouses whose episode is over, as :func:`play_cycle`.
     """
     if rules.backend == "numba":
-        from warehouse_env.batch import kernels
+        from warehouse_env.batch import compiled
 
-        return kernels.play(rules, state, actions[:, None], rewards, terminations, truncations, whole_cycle=False)
+        return compiled.play(rules, state, actions[:, None], rewards, terminations, truncations, whole_cycle=False)
     rewards[:] = 0.0
     terminations[:] = False
     truncations[:] = False
