@@ -5,7 +5,7 @@ The rules are those of :class:`warehouse_env.core.Warehouse` (its move and
 its cycle: turns, end-of-cycle flags, truncation, ``fixed_agents``), applied
 to every warehouse of a batch: a second execution of the same rules, bound to
 the first by ``tests/test_vector_env.py`` (``benchmarks/batch_k1.py``: at K = 1
-a turn through the batch kernel costs about 10x the core's ``play_turn``):
+a turn through the batch kernel costs about 20x the core's ``play_turn``):
 
 * :class:`Rules` (frozen) holds what the config fixes: grid size, rewards,
   options. :class:`State` holds the arrays, each with a leading axis K: the
