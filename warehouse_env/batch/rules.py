@@ -5,7 +5,7 @@ The rules are those of :class:`warehouse_env.core.Warehouse` (its move and
 its cycle: turns, end-of-cycle flags, truncation, ``fixed_agents``), applied
 to every warehouse of a batch: a second execution of the same rules, bound to
 the first by ``tests/test_vector_env.py`` (``benchmarks/batch_k1.py``: at K = 1
-a turn through the batch kernel costs about 10x the core's ``play_turn``):
+a turn through the batch kernel costs about 20x the core's ``play_turn``):
 
 * :class:`Rules` (frozen) holds what the config fixes: grid size, rewards,
   options. :class:`State` holds the arrays, each with a leading axis K: the
@@ -236,9 +236,9 @@ def play_cycle(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndar
     warehouses whose episode is over (no robot acting).
     """
     if rules.backend == "numba":
-        from warehouse_env.batch import kernels
+        from warehouse_env.batch import compiled
 
-        return kernels.play(rules, state, actions, rewards, terminations, truncations, whole_cycle=True)
+        return compiled.play(rules, state, actions, rewards, terminations, truncations, whole_cycle=True)
     rewards[:] = 0.0
     for i in range(rules.n_robots):
         ks = np.flatnonzero(state.acting[:, i] & ~state.done[:, i])
@@ -257,9 +257,9 @@ def play_turn(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndarr
     the warehouses whose episode is over, as :func:`play_cycle`.
     """
     if rules.backend == "numba":
-        from warehouse_env.batch import kernels
+        from warehouse_env.batch import compiled
 
-        return kernels.play(rules, state, actions[:, None], rewards, terminations, truncations, whole_cycle=False)
+        return compiled.play(rules, state, actions[:, None], rewards, terminations, truncations, whole_cycle=False)
     rewards[:] = 0.0
     terminations[:] = False
     truncations[:] = False
