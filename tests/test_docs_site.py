@@ -34,3 +34,8 @@ CODE = sorted(p.relative_to(ROOT).as_posix() for folder in ("warehouse_env", "tr
 def test_code_points_at_nothing_outside_the_repository(path):
     found = [line for line in (ROOT / path).read_text().splitlines() if OUTSIDE.search(line)]
     assert not found, f"{path} refers to something a reader does not have: {found[:3]}"
+
+
+@pytest.mark.parametrize("script", sorted(p.name for p in (ROOT / "benchmarks").glob("*.py")))
+def test_every_benchmark_script_is_in_the_benchmarks_index(script):
+    assert f"| `{script}` |" in (ROOT / "docs" / "benchmarks.md").read_text(), f"docs/benchmarks.md does not list {script}"

@@ -44,3 +44,8 @@ def test_it_shows_commands():
 @pytest.mark.parametrize("line", COMMANDS)
 def test_every_command_line_parses(line):
     build_parser().parse_args(shlex.split(line)[1:])
+
+
+def test_project_urls_are_absolute():
+    urls = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["urls"]
+    assert urls and all(re.fullmatch(r"https://[\w.-]+/\S*", url) for url in urls.values()), urls
