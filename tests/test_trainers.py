@@ -155,6 +155,23 @@ def test_evaluate_does_not_change_training(algo, maps, tmp_path):
     assert _model(plain) == _model(mixed)
 
 
+
+@pytest.mark.parametrize("algo", sorted(LEARNERS))
+def test_evaluate_in_a_callback_does_not_change_training(algo, tmp_path):
+    """An evaluation between two episodes of one learn() call (a callback's) leaves the training maps as they were."""
+    maps = MAPS["a new random map every episode"]
+    plain = LEARNERS[algo](0, small_env(**maps)).learn(10, log=tmp_path / "plain.csv", progress=False)
+
+    def evaluate_at_5(learner) -> bool:
+        if learner.episodes_done == 5:
+            learner.evaluate(3)  # the env's stream goes on: three more random maps
+        return False
+
+    mixed = LEARNERS[algo](0, small_env(**maps)).learn(10, log=tmp_path / "mixed.csv", progress=False,
+                                                        callback=evaluate_at_5)
+    assert (tmp_path / "plain.csv").read_bytes() == (tmp_path / "mixed.csv").read_bytes()
+    assert _model(plain) == _model(mixed)
+
 def test_epsilon_decays_per_agent_step_to_its_floor():
     learner = QLearner(small_env(), QConfig(epsilon_start=0.5, epsilon_decay=0.9, epsilon_min=0.1), seed=0)
     learner.learn(1, progress=False)

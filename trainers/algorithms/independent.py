@@ -224,6 +224,8 @@ class IndependentLearner:
                         bar.show(steps, done, lengths.left(episodes - done), postfix)
                     if callback is not None and callback(self):
                         break
+                    if not self._env_in_sync:  # the callback evaluated: replay before the next episode
+                        self._replay_resets()
         finally:
             bar.close()
             if csv_log is not None:
@@ -274,8 +276,8 @@ class IndependentLearner:
         """Greedy episodes, no learning, no exploration; rows with ``warehouse_rl.common.COLUMNS``.
 
         ``seed`` seeds the env's first evaluation episode (None: the env's
-        stream goes on). The next :meth:`learn` replays the training resets
-        first, so evaluating does not change what training does.
+        stream goes on). The next :meth:`learn` (from a ``learn`` callback: the next
+        episode) replays the training resets first, so evaluating does not change what training does.
         """
         check_int("episodes", episodes, minimum=0)
         if seed is not None:
