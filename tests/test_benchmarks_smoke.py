@@ -117,3 +117,22 @@ def test_batch_throughput_ratios_and_goal_follow_the_rates(batch_bench):
 def test_batch_throughput_rejects_bad_settings(batch_bench):
     with pytest.raises(SystemExit):
         batch_bench.main(["--peer-max-k", "0", "--skip-peers"])
+
+
+# benchmarks/resume_cost.py: the replay it times is the loaded learner's replay of the training resets.
+def test_resume_cost_times_the_replay_of_every_training_reset(load_benchmark, monkeypatch):
+    from warehouse_rl.algorithms.independent import IndependentLearner
+
+    bench, replays, resets = load_benchmark("resume_cost"), [], []
+    replay = IndependentLearner._replay_resets
+
+    def counted(learner):
+        reset = learner.env.reset
+        learner.env.reset = lambda **kwargs: resets.append(kwargs) or reset(**kwargs)
+        replays.append(learner.episodes_done)
+        replay(learner)
+
+    monkeypatch.setattr(IndependentLearner, "_replay_resets", counted)
+    result = bench.measure("q", 4)
+    assert replays == [4] and resets == [{"seed": 0}, {}, {}, {}]
+    assert result["train"] > 0 and result["ratio"] == result["replay"] / result["train"]
