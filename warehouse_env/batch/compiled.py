@@ -1,4 +1,4 @@
-"""The numba backend: :class:`warehouse_env.VectorWarehouse`'s calls and the core's cycles as :func:`kernels.step`.
+"""The numba backend: :class:`warehouse_env.vector.VectorWarehouse`'s calls and the core's cycles as :func:`kernels.step`.
 
 :class:`CompiledCalls` binds the simulator's state and preallocated outputs
 once, as the tuples the kernel takes, so a call passes them without building

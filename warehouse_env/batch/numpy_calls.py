@@ -1,4 +1,4 @@
-"""The numpy backend of :class:`warehouse_env.VectorWarehouse`: each call as plain numpy calls over the batch.
+"""The numpy backend of :class:`warehouse_env.vector.VectorWarehouse`: each call as plain numpy calls over the batch.
 
 :class:`NumpyCalls` has the interface of
 :class:`~warehouse_env.batch.compiled.CompiledCalls` (``play`` and
