@@ -79,7 +79,8 @@ def test_figures_name_the_robots_as_the_env_does(monkeypatch, tmp_path):
 
 
 def test_train_offers_the_learners_with_an_episode_budget_and_their_defaults():
-    from warehouse_rl.experiments.registry import ALGORITHMS, DEFAULT_EPISODES
+    from warehouse_rl.defaults import DEFAULT_EPISODES
+    from warehouse_rl.experiments.registry import ALGORITHMS
 
     for name in ALGORITHMS:
         assert getattr(ALGORITHMS[name], "episode_budget", True) == (name in DEFAULT_EPISODES), name

@@ -68,7 +68,8 @@ def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) ->
 def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
     from warehouse_rl.common import read_log, tensorboard_writer_class
-    from warehouse_rl.experiments.registry import DEFAULT_EPISODES, learner_class
+    from warehouse_rl.defaults import DEFAULT_EPISODES
+    from warehouse_rl.experiments.registry import learner_class
     from warehouse_rl.experiments.runs import (
         StopRequest,
         check_folder,
@@ -154,8 +155,8 @@ def register(subparsers) -> None:
     """Add the ``train`` sub-command."""
     from warehouse_env.config import OBSERVATION_MODES
     from warehouse_env.report import CASE_NUMBERS, case_help
+    from warehouse_rl.defaults import DEFAULT_EPISODES
     from warehouse_rl.experiments.presets import PRESETS, observation_defaults, preset_help
-    from warehouse_rl.experiments.registry import DEFAULT_EPISODES
 
     parser = subparsers.add_parser(
         "train", help="train one learner on one of the report's cases",

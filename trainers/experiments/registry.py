@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Iterator, Mapping
-from types import MappingProxyType
 
 
 class _Learners(Mapping):
@@ -40,13 +39,6 @@ ALGORITHMS = _Learners({
 })
 """Learner classes by ``--algo`` name."""
 
-DEFAULT_EPISODES = MappingProxyType({"q": 1000, "dqn": 1000, "ppo-shared": 1500})
-"""Training episodes when none are asked for, of the learners trained for a number of episodes.
-
-The others (``dqn-shared``) are trained for a number of timesteps, so
-``warehouse-rl train`` does not offer them. Known without importing a
-learner, so the command line is built without the optional extras.
-"""
 
 
 def learner_class(algorithm: str):

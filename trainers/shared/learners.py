@@ -9,7 +9,7 @@ a ``timesteps`` budget. What they share is
 
 from __future__ import annotations
 
-from warehouse_rl.experiments.registry import DEFAULT_EPISODES
+from warehouse_rl.defaults import DEFAULT_EPISODES
 from warehouse_rl.shared.base import SharedPolicyLearner
 from warehouse_rl.shared.config import SharedDQNConfig, SharedPPOConfig
 from warehouse_rl.shared.rollout import TorchRolloutBuffer, maskable_rollout_buffer

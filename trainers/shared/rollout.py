@@ -34,7 +34,7 @@ class _TorchGather:
         if self._views is None:
             self._views = {name: torch.from_numpy(self.__dict__[name]) for name in fields}
         index = torch.from_numpy(batch_inds)
-        return [self._views[name].index_select(0, index) for name in fields]
+        return [self._views[name].index_select(0, index).to(self.device) for name in fields]
 
 
 class TorchRolloutBuffer(_TorchGather, RolloutBuffer):
