@@ -53,7 +53,7 @@ def observe_one(mode, park, grid, positions, goals, done, rc, k, i, pad, rows, c
                 out[U(a), U(b), U(3 * plane + r * cols + c)] = 0.0
         cell = rc[here, 0] * cols + rc[here, 1]  # what the loops do not use is read after them: 2x faster loops
         out[a, b, plane + cell] = 1.0
-        if park or not done[k, i]:
+        if park | (not done[k, i]):  # "or" (a branch) here made the loops above 2.4x slower
             out[a, b, 2 * plane + cell] = 0.0
         goal = goals[k, i]
         out[a, b, 3 * plane + rc[goal, 0] * cols + rc[goal, 1]] = 1.0
@@ -67,7 +67,7 @@ def observe_one(mode, park, grid, positions, goals, done, rc, k, i, pad, rows, c
             out[U(a), U(b), U(r * side + c)] = code == OBSTACLE
             out[U(a), U(b), U(area + r * side + c)] = code == ROBOT
             out[U(a), U(b), U(2 * area + r * side + c)] = 0.0
-    if park or not done[k, i]:
+    if park | (not done[k, i]):  # "or" (a branch) here made the loops above 2.4x slower
         out[a, b, area + pad * side + pad] = 0.0
     goal = goals[k, i]
     dr = min(max(rc[goal, 0] - rc[here, 0], -pad), pad) + pad
