@@ -47,10 +47,11 @@ it: ``obs GB/s`` (the observation bytes that rate writes) beside ``fill GB/s``,
 the rate at which ``ndarray.fill`` writes a buffer as big as one cycle's
 observations (the memory's write speed at that size), and ``obs share``, the
 part of the step's time that writing the observations at that speed would take.
-``--skip-peers`` leaves the peers out (no virtual environments, no network).
+``--skip-peers`` leaves the peers out (no virtual environments, no network);
+``--mode`` gives the ``vector`` figures another observation mode (``channels``, ``local``).
 
 Run: ``python benchmarks/batch_throughput.py [--seconds S] [--quick] [--max-gb G] [--skip-peers]
-[--peer-max-k K]``.
+[--peer-max-k K] [--mode M]``.
 """
 
 from __future__ import annotations
@@ -258,8 +259,9 @@ def goal_line(rows: list[dict]) -> str:
 
 
 def measure_all(sizes: list[str], batches: tuple[int, ...], seconds: float, max_gb: float, peer_max_k: int,
-                workers: dict) -> list[dict]:
-    """Print the start-up and the main table; return the rows of the peer table (peers where ``workers``)."""
+                workers: dict, mode: str = "paper") -> list[dict]:
+    """Print the start-up and the main table (``vector`` in observation ``mode``); return the rows of the peer
+    table (peers where ``workers``)."""
     rows = []
     start_up()
     columns = "".join(f" {f'{part} {backend}':>19}" for part in ("core", "vector") for backend in BACKENDS)
@@ -270,7 +272,8 @@ def measure_all(sizes: list[str], batches: tuple[int, ...], seconds: float, max_
         print(f"{size:>9} {'AEC':>5} {'':>10} {'':>10} {aec:>14,.0f}  (the 1.0x of this size)")
         pogema = pogema_rate(workers, size, seconds) if workers else None
         for num_envs in batches:
-            vecs = [warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=b) for b in BACKENDS]
+            vecs = [warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=b, observation=mode)
+                    for b in BACKENDS]
             vec = vecs[0]
             need = vec.nbytes_per_env * num_envs / 1e9
             if need > max_gb:
@@ -298,6 +301,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--max-gb", type=float, default=4.0, help="skip batches whose arrays need more")
     parser.add_argument("--skip-peers", action="store_true", help="leave POGEMA and jumanji out")
     parser.add_argument("--peer-max-k", type=int, default=1024, help="measure jumanji up to this K (default 1024)")
+    parser.add_argument("--mode", choices=("paper", "channels", "local"), default="paper",
+                        help="observation mode of the vector figures (default paper, the report's)")
     args = parser.parse_args(argv)
     if args.seconds <= 0 or args.max_gb <= 0 or args.peer_max_k < 1:
         parser.error("--seconds and --max-gb must be > 0 and --peer-max-k >= 1")
@@ -305,7 +310,7 @@ def main(argv: list[str] | None = None) -> None:
     sizes = ["10x10x4"] if args.quick else list(SIZES)
     batches = BATCHES[:3] if args.quick else BATCHES
     with peer_workers(args.skip_peers) as workers:
-        rows = measure_all(sizes, batches, seconds, args.max_gb, args.peer_max_k, workers)
+        rows = measure_all(sizes, batches, seconds, args.max_gb, args.peer_max_k, workers, args.mode)
     print()
     print("\n".join(peer_table(rows, BACKENDS[-1])))
     print(goal_line(rows))

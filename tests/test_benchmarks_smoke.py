@@ -7,6 +7,7 @@ environments and the network.
 import pytest
 from pettingzoo.test import api_test
 
+import warehouse_env
 from warehouse_env import paper_case
 
 
@@ -97,6 +98,17 @@ def test_batch_throughput_runs_without_the_peers(batch_bench, monkeypatch, capsy
     assert len(rows) == 2  # the main table's row and the peer table's
     assert rows[1][3:8] == ["-"] * 5  # no POGEMA, no jumanji
     assert lines[-1] == "goal: vector / POGEMA native at K = 1024 on 10x10x4 >= 250x: not measured"
+
+
+@pytest.mark.parametrize("mode", ["paper", "local"])
+def test_batch_throughput_mode_sets_the_vector_observation(batch_bench, monkeypatch, capsys, mode):
+    monkeypatch.setattr(batch_bench, "start_up", lambda: None)
+    monkeypatch.setattr(batch_bench, "BATCHES", (2,))
+    monkeypatch.setattr(batch_bench, "SIZES", {"10x10x4": batch_bench.SIZES["10x10x4"]})
+    batch_bench.main(["--seconds", "0.02", "--skip-peers", "--mode", mode])
+    row = next(line.split() for line in capsys.readouterr().out.splitlines() if line.split()[:2] == ["10x10x4", "2"])
+    obs = warehouse_env.vector_env(batch_bench.SIZES["10x10x4"](), num_envs=1, observation=mode)._obs
+    assert int(row[3].replace(",", "")) == obs.nbytes // 4  # obs B/step: one robot's observation in that mode
 
 
 def test_batch_throughput_ratios_and_goal_follow_the_rates(batch_bench):
