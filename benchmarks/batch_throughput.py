@@ -296,17 +296,18 @@ def measure_all(sizes: list[str], batches: tuple[int, ...], seconds: float, max_
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=1.0, help="CPU seconds per figure")
-    parser.add_argument("--quick", action="store_true", help="10x10x4 only, K up to 1024, 0.3 s per figure")
+    parser.add_argument("--seconds", type=float, help="CPU seconds per figure (default 1, 0.3 with --quick)")
+    parser.add_argument("--quick", action="store_true", help="10x10x4 only, K up to 1024, 0.3 s per figure unless "
+                        "--seconds")
     parser.add_argument("--max-gb", type=float, default=4.0, help="skip batches whose arrays need more")
     parser.add_argument("--skip-peers", action="store_true", help="leave POGEMA and jumanji out")
     parser.add_argument("--peer-max-k", type=int, default=1024, help="measure jumanji up to this K (default 1024)")
     parser.add_argument("--mode", choices=("paper", "channels", "local"), default="paper",
                         help="observation mode of the vector figures (default paper, the report's)")
     args = parser.parse_args(argv)
-    if args.seconds <= 0 or args.max_gb <= 0 or args.peer_max_k < 1:
+    seconds = args.seconds if args.seconds is not None else 0.3 if args.quick else 1.0
+    if seconds <= 0 or args.max_gb <= 0 or args.peer_max_k < 1:
         parser.error("--seconds and --max-gb must be > 0 and --peer-max-k >= 1")
-    seconds = 0.3 if args.quick else args.seconds
     sizes = ["10x10x4"] if args.quick else list(SIZES)
     batches = BATCHES[:3] if args.quick else BATCHES
     with peer_workers(args.skip_peers) as workers:
