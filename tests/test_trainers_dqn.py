@@ -191,3 +191,22 @@ def test_the_torch_backend_resumes_from_its_checkpoint_exactly(tmp_path):
     assert (tmp_path / "whole.csv").read_bytes() == (tmp_path / "split.csv").read_bytes()
     with pytest.raises(ValueError, match="unknown backend 'numpy': choose one of 'stacked', 'torch'"):
         DQNConfig(backend="numpy")
+
+
+def test_adams_denominator_is_the_plain_square_roots_bit_for_bit():
+    """The stacked Adam raises ``v`` to the smallest normal float before its square root (torch's is
+    slow on zeros); ``sqrt(v) / sqrt(1 - beta2^t) + eps`` must not change in any bit, whatever ``t``."""
+    from warehouse_rl.algorithms.stacked_q import StackedQNetworks
+
+    tiny = np.finfo(np.float32).tiny
+    special = [0.0, tiny / 2**23, tiny / 3, tiny * 0.999, tiny, tiny * 1.001, 1e-34, 1e-31, 1e-20, 1e-12, 1e-6, 1.0, 3e5]
+    rng = np.random.default_rng(0)
+    v = np.concatenate([special, 10.0 ** rng.uniform(-45, 2, 20000)]).astype(np.float32)
+    v = torch.from_numpy(v)
+    assert (v == 0).any() and ((v > 0) & (v < tiny)).any()
+    eps = torch.tensor(ADAM_EPS)
+    for t in (1, 2, 10, 1000, 10**6):
+        bias2_sqrt = torch.tensor((1 - ADAM_BETAS[1] ** t) ** 0.5)
+        plain = torch.sqrt(v).div_(bias2_sqrt).add_(eps)
+        ours = StackedQNetworks._adam_denominator(v, torch.empty_like(v)).div_(bias2_sqrt).add_(eps)
+        assert torch.equal(ours.view(torch.int32), plain.view(torch.int32)), f"t = {t}"

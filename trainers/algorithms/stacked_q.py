@@ -21,6 +21,9 @@ import torch
 from warehouse_rl.algorithms.checkpoints import CheckpointError
 from warehouse_rl.algorithms.q_networks import ADAM_BETAS, ADAM_EPS, linear_init
 
+_SMALLEST_NORMAL = float(np.finfo(np.float32).tiny)
+"""The smallest normal float32, 2^-126."""
+
 
 class StepBuffers:
     """Preallocated tensors of one batched pass and gradient step on minibatches of ``batch`` experiences.
@@ -251,7 +254,7 @@ class StackedQNetworks:
         self._bias2_sqrt_np[()] = (1 - beta2 ** t) ** 0.5
         m.lerp_(grad, 1 - beta1)
         v.mul_(self._beta2).addcmul_(grad, grad, value=1 - beta2)
-        torch.sqrt(v, out=denom).div_(self._bias2_sqrt).add_(self._eps)
+        self._adam_denominator(v, denom).div_(self._bias2_sqrt).add_(self._eps)
         params.addcdiv_(m, denom, value=-lr / (1 - beta1 ** t))
 
     def _step_some(self, learning: np.ndarray) -> None:
@@ -268,8 +271,22 @@ class StackedQNetworks:
         step_size = torch.from_numpy((lr / (1 - beta1 ** t)).astype(np.float32)).unsqueeze(1) * selected
         m.addcmul_(selected, torch.sub(grad, m, out=work), value=1 - beta1)
         v.addcmul_(selected, torch.mul(v, -(1 - beta2), out=work).addcmul_(grad, grad, value=1 - beta2))
-        torch.sqrt(v, out=denom).div_(bias2_sqrt).add_(self._eps)
+        self._adam_denominator(v, denom).div_(bias2_sqrt).add_(self._eps)
         params.addcmul_(torch.div(m, denom, out=work), step_size, value=-1)
+
+    @staticmethod
+    def _adam_denominator(v: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+        """``sqrt(v)`` into ``out``, with ``v`` first raised to the smallest normal float32.
+
+        torch's vectorised square root is some 20 times slower on zeros and
+        subnormals than on other numbers, and ``v`` is mostly zeros where an
+        input is always 0 (the empty cells of a large grid). The result is the
+        same bit for bit: Adam adds ``eps = 1e-8`` to ``sqrt(v) / sqrt(1 -
+        beta2^t)``, and for any ``v`` below that float (1.2e-38) the quotient is
+        under 4e-18, far below half a unit in the last place of ``eps``
+        (4.4e-16), so the sum is ``eps`` either way.
+        """
+        return torch.clamp(v, min=_SMALLEST_NORMAL, out=out).sqrt_()
 
     def sync(self, mask: np.ndarray) -> None:
         """Copy the policy weights of the agents in ``mask`` (bool ``(n,)``) into their target networks."""
