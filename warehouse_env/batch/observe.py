@@ -1,7 +1,9 @@
 """What robots see, batched: the observation modes and the action mask over a :class:`State`.
 
 The same encodings as :mod:`warehouse_env.observations`, for M robots at once:
-robot ``robots[j]`` of warehouse ``ks[j]`` is written into ``out[j]``.
+robot ``robots[j]`` of warehouse ``ks[j]`` is written into ``out[j]``. These
+are the numpy backend's; :mod:`~warehouse_env.batch.backends` runs a call on
+the rules' backend.
 """
 
 from __future__ import annotations
@@ -36,13 +38,6 @@ def encode(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, out: 
     """
     mode, park = rules.config.observation, rules.config.finished == "park"
     p, rows, cols = rules.pad, rules.rows, rules.cols
-    if rules.backend == "numba":
-        from warehouse_env.batch import compiled, kernels
-
-        rc = compiled.rules_arguments(rules.config)[3]
-        kernels.encode(ks, robots, kernels.MODES[mode], park, state.grid, state.positions, state.goals, state.done, rc,
-                       p, rows, cols, rules.width, out.reshape(ks.size, 1, -1))
-        return
     m = np.arange(ks.size)
     positions = state.positions[ks, robots]
     rc = row_col(rules, positions)
@@ -79,11 +74,5 @@ def encode(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, out: 
 
 def action_masks(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray) -> np.ndarray:
     """int8 ``(M, 4)``: 1 where robot ``robots[j]``'s move is not blocked by a wall or an obstacle."""
-    if rules.backend == "numba":
-        from warehouse_env.batch import kernels
-
-        out = np.empty((ks.size, rules.deltas.size), dtype=np.int8)
-        kernels.action_masks(ks, robots, state.positions, state.walls, rules.deltas, out.reshape(ks.size, 1, -1))
-        return out
     targets = state.positions[ks, robots][:, None] + rules.deltas
     return (~state.walls[ks[:, None], targets]).view(np.int8)

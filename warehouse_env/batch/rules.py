@@ -16,10 +16,11 @@ a turn through the batch kernel costs about 20x the core's ``play_turn``):
   (end-of-cycle flags, truncation at ``max_cycles``, ``fixed_agents``),
   :func:`play_cycle` plays a whole cycle in turn order, :func:`play_turn`
   one robot's turn in every warehouse.
-* The backend: ``"numpy"`` (plain numpy calls over the batch, always there)
-  or ``"numba"`` (:mod:`~warehouse_env.batch.kernels`, one compiled loop over
-  the warehouses, with the ``fast`` extra), chosen by :func:`rules_of`; both
-  give identical results.
+* The backend: ``"numpy"`` (these functions: plain numpy calls over the
+  batch, always there) or ``"numba"`` (:mod:`~warehouse_env.batch.kernels`,
+  one compiled loop over the warehouses, with the ``fast`` extra), chosen by
+  :func:`rules_of`; both give identical results.
+  :mod:`~warehouse_env.batch.backends` runs a call on the rules' backend.
 
 Cells are indices into a flat grid padded by an obstacle border ``pad`` wide
 (at least 1), so a move off the grid is blocked by one lookup: the padded cell
@@ -235,10 +236,6 @@ def play_cycle(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndar
     into ``terminations`` and ``truncations`` bool ``(K, N)``. Returns the
     warehouses whose episode is over (no robot acting).
     """
-    if rules.backend == "numba":
-        from warehouse_env.batch import compiled
-
-        return compiled.play(rules, state, actions, rewards, terminations, truncations, whole_cycle=True)
     rewards[:] = 0.0
     for i in range(rules.n_robots):
         ks = np.flatnonzero(state.acting[:, i] & ~state.done[:, i])
@@ -256,10 +253,6 @@ def play_turn(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndarr
     cycle closes (:func:`close_cycle`: the flags, False elsewhere). Returns
     the warehouses whose episode is over, as :func:`play_cycle`.
     """
-    if rules.backend == "numba":
-        from warehouse_env.batch import compiled
-
-        return compiled.play(rules, state, actions[:, None], rewards, terminations, truncations, whole_cycle=False)
     rewards[:] = 0.0
     terminations[:] = False
     truncations[:] = False
