@@ -74,7 +74,8 @@ from warehouse_env import WarehouseConfig, batch, paper_case
 
 if str(Path(__file__).resolve().parent) not in sys.path:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_throughput import PeerWorker, cases, peer_python, warmup_for  # noqa: E402
+from _peers.venvs import PeerWorker, peer_python  # noqa: E402
+from env_throughput import cases, warmup_for  # noqa: E402
 
 SIZES = {
     "10x10x4": lambda: paper_case(5),

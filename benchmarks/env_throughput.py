@@ -5,7 +5,7 @@ CPU second of the stepping process, for three sizes: the report's 10x10 map with
 (``paper_case(5)``) and random solvable maps of 32x32 with 16 robots and 64x64
 with 64 (``WarehouseConfig.random(..., density=0.1, seed=0)``). Our env is
 driven through ``env()``, ``raw_env()`` and ``parallel_env()``; the AEC forms
-and the do-nothing floor (:class:`DoNothingAEC`, the PettingZoo protocol with
+and the do-nothing floor (``_peers/floors.py``: the PettingZoo protocol with
 no world behind it) share one loop. POGEMA and rware run in their own virtual
 environments (created on first use under ``.bench_venvs/``), through small
 worker processes (``benchmarks/_peers/``) that answer requests in JSON.
@@ -27,10 +27,8 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import sys
 import tempfile
-import venv
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,40 +36,19 @@ from pettingzoo import AECEnv
 
 import warehouse_env
 from warehouse_env import WarehouseConfig, paper_case
-from warehouse_env.observations import make_encoder
 
 if str(Path(__file__).resolve().parent) not in sys.path:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _peers.floors import CoreFloorAEC, DoNothingAEC  # noqa: E402
 from _peers.steprate import action_rows, random_actions, timed_rate, versions  # noqa: E402
+from _peers.venvs import PEERS, PeerWorker, peer_python  # noqa: E402
 
-REPO = Path(__file__).resolve().parent.parent
-PEERS_DIR = Path(__file__).resolve().parent / "_peers"
-VENVS_DIR = REPO / ".bench_venvs"
 DENSITY = 0.1
 """Obstacle density of our random 32x32 and 64x64 maps."""
 N_ACTIONS = 4
 
 OURS = ("env", "raw_env", "parallel", "floor", "core-floor")
-PEERS = {
-    "pogema": {
-        "requirements": ["pogema==1.4.0", "pettingzoo"],
-        "worker": "pogema_worker.py",
-        "columns": ("pogema-pettingzoo", "pogema-native"),
-    },
-    "rware": {
-        "requirements": ["rware==2.0.0"],
-        "worker": "rware_worker.py",
-        "columns": ("rware",),
-    },
-}
 COLUMNS = OURS + ("pogema-pettingzoo", "pogema-native", "rware")
-BATCH_PEERS = {
-    "jumanji": {
-        "requirements": ["jumanji==1.1.2", "jax==0.10.2", "jaxlib==0.10.2", "dm-tree"],
-        "worker": "jumanji_worker.py",
-    },
-}
-"""Peers that only ``benchmarks/batch_throughput.py`` measures (batched envs), set up like ``PEERS``."""
 
 
 @dataclass(frozen=True)
@@ -105,120 +82,6 @@ def cases() -> list[Case]:
             {"id": "rware-tiny-4ag-v2", "overrides": rware_big[name]},
         ))
     return built
-
-
-class DoNothingAEC(AECEnv):
-    """The PettingZoo AEC protocol with no world: the floor of any AEC env's cost.
-
-    It has the agents, spaces and episode length (``max_cycles`` cycles, then
-    every agent is truncated) of a warehouse config and always returns the same
-    observation, the config's first one. Actions are ignored.
-    """
-
-    metadata = {"name": "do_nothing_v0", "render_modes": []}
-
-    def __init__(self, config: WarehouseConfig):
-        super().__init__()
-        model = warehouse_env.raw_env(config)
-        model.reset(seed=0)
-        self.possible_agents = list(model.possible_agents)
-        self._observation_spaces = {a: model.observation_space(a) for a in self.possible_agents}
-        self._action_spaces = {a: model.action_space(a) for a in self.possible_agents}
-        self._observation = model.observe(self.possible_agents[0])
-        self._observation.flags.writeable = False
-        self.max_cycles = config.max_cycles
-        self.agents = []
-
-    def observation_space(self, agent: str):
-        return self._observation_spaces[agent]
-
-    def action_space(self, agent: str):
-        return self._action_spaces[agent]
-
-    def observe(self, agent: str):
-        return self._observation
-
-    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
-        agents = list(self.possible_agents)
-        self.agents = agents
-        self.rewards = dict.fromkeys(agents, 0.0)
-        self._cumulative_rewards = dict.fromkeys(agents, 0.0)
-        self.terminations = dict.fromkeys(agents, False)
-        self.truncations = dict.fromkeys(agents, False)
-        self.infos = {a: {} for a in agents}
-        self.agent_selection = agents[0]
-        self._turn = 0
-        self._cycle = 0
-
-    def step(self, action) -> None:
-        agent = self.agent_selection
-        if self.truncations[agent]:
-            for table in (self.rewards, self._cumulative_rewards, self.terminations, self.truncations,
-                          self.infos):
-                del table[agent]
-            del self.agents[0]
-            if self.agents:
-                self.agent_selection = self.agents[0]
-            return
-        self._turn += 1
-        if self._turn < len(self.agents):
-            self.agent_selection = self.agents[self._turn]
-            return
-        self._turn = 0
-        self._cycle += 1
-        if self._cycle >= self.max_cycles:
-            for a in self.agents:
-                self.truncations[a] = True
-        self.agent_selection = self.agents[0]
-
-
-class CoreFloorAEC(DoNothingAEC):
-    """The do-nothing floor plus the work no adapter over our core can avoid.
-
-    Each step plays the acting robot's turn with the core's
-    ``Warehouse.play_turn`` (its move, the turn order, the end of the cycle:
-    who ends, truncation at ``max_cycles``), a robot whose episode ended takes
-    its None step and leaves, and each ``observe`` runs our observation
-    encoder. ``raw_env`` over this floor is the cost of the AEC adapter
-    itself: its infos, reward dicts and safety checks.
-    """
-
-    metadata = {"name": "core_floor_v0", "render_modes": []}
-
-    def __init__(self, config: WarehouseConfig):
-        super().__init__(config)
-        model = warehouse_env.raw_env(config)
-        self._world = model.world
-        self._encode = make_encoder(config.observation, self._world, config.view_radius).__call__  # as raw_env does
-        self._index = {a: i for i, a in enumerate(self.possible_agents)}
-
-    def observe(self, agent: str):
-        return self._encode(self._index[agent])
-
-    def reset(self, seed: int | None = None, options: dict | None = None) -> None:
-        super().reset(seed, options)
-        self._world.reset()
-        self._ending: list[str] = []
-
-    def step(self, action) -> None:
-        names, world = self.possible_agents, self._world
-        if self._ending:
-            agent = self._ending.pop(0)
-            for table in (self.rewards, self._cumulative_rewards, self.terminations, self.truncations,
-                          self.infos):
-                del table[agent]
-            self.agents.remove(agent)
-            if self.agents:
-                self.agent_selection = self._ending[0] if self._ending else names[world.order[0]]
-            return
-        _, ending = world.play_turn(action)
-        if ending:
-            for i in ending:
-                (self.terminations if world.done[i] else self.truncations)[names[i]] = True
-            self._ending = [names[i] for i in ending]
-            self.agent_selection = self._ending[0]
-        else:
-            self.agent_selection = names[world.order[world.turn]]
 
 
 def aec_steps(env: AECEnv, actions: list[int], seed: int, chunk: int = 256):
@@ -277,58 +140,6 @@ def measure(column: str, config: WarehouseConfig, seconds: float, warmup: float 
             seed: int = 12345) -> dict:
     """Time one of our columns on ``config``; the result dict of ``timed_rate``."""
     return timed_rate(driver(column, config, seed), seconds, warmup)
-
-
-def peer_python(name: str) -> Path:
-    """The interpreter of the peer's own virtual environment, created and installed on first use."""
-    spec = {**PEERS, **BATCH_PEERS}[name]
-    home = VENVS_DIR / name
-    python = home / "bin" / "python"
-    stamp = home / ".installed"
-    wanted = " ".join(spec["requirements"])
-    if stamp.exists() and stamp.read_text() == wanted and python.exists():
-        return python
-    print(f"setting up {home} ({wanted}); this happens once", file=sys.stderr)
-    venv.EnvBuilder(with_pip=True, clear=True).create(home)
-    done = subprocess.run([str(python), "-m", "pip", "install", "--quiet", *spec["requirements"]],
-                          capture_output=True, text=True)
-    if done.returncode != 0:
-        raise RuntimeError(
-            f"pip could not install {wanted} into {home}:\n{done.stderr[-2000:]}\n"
-            "check the network/package index, or run with --skip-peers"
-        )
-    stamp.write_text(wanted)
-    return python
-
-
-class PeerWorker:
-    """A peer's worker process in its own venv, answering one measurement request at a time."""
-
-    def __init__(self, name: str, python: Path, stderr):
-        self.name = name
-        self._stderr = stderr
-        self._process = subprocess.Popen(
-            [str(python), str(PEERS_DIR / {**PEERS, **BATCH_PEERS}[name]["worker"])], stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE, stderr=self._stderr, text=True,
-        )
-
-    def measure(self, case: Case, seconds: float, warmup: float, seed: int) -> list[dict]:
-        """Time this peer's columns on ``case``; return the worker's result dicts."""
-        request = {"case": {"name": case.name, **getattr(case, self.name)}, "seconds": seconds,
-                   "warmup": warmup, "seed": seed}
-        self._process.stdin.write(json.dumps(request) + "\n")
-        self._process.stdin.flush()
-        answer = self._process.stdout.readline()
-        if not answer:
-            self._stderr.seek(0)
-            raise RuntimeError(f"the {self.name} worker died (exit {self._process.wait()}):\n"
-                               f"{self._stderr.read()[-2000:]}")
-        return json.loads(answer)
-
-    def close(self) -> None:
-        """End the worker (it exits when its stdin closes)."""
-        self._process.stdin.close()
-        self._process.wait()
 
 
 def collect(all_cases: list[Case], seconds: float, warmup: float, repeats: int, seed: int,
