@@ -172,7 +172,10 @@ def reference_seconds(checkout: str, args: argparse.Namespace) -> tuple[float, f
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
     found = re.search(r"trained \d+ robot steps, \d+ episodes, (\d+) s", done.stdout)
     if done.returncode or found is None:
-        raise SystemExit(f"--reference {checkout} failed:\n{done.stdout[-2000:]}{done.stderr[-2000:]}")
+        last = next((line.strip() for line in reversed((done.stdout + done.stderr).splitlines()) if line.strip()),
+                    "no output")
+        raise SystemExit(f"--reference {checkout}: its benchmark failed (exit {done.returncode}): {last[-300:]}; "
+                         f"run {script} {' '.join(command[2:])} there to see all of it")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return float(found.group(1)), cpu
 

@@ -83,3 +83,17 @@ def test_a_reference_that_is_not_a_checkout_is_refused(bench, tmp_path):
         bench.main([*TINY, "--reference", str(tmp_path)])
     with pytest.raises(SystemExit):
         bench.main(["--load", "policy.zip", "--profile"])
+
+
+def test_a_reference_whose_benchmark_fails_is_one_line(bench, tmp_path):
+    checkout = tmp_path / "broken"
+    for folder in ("benchmarks", "trainers", "warehouse_env"):
+        (checkout / folder).mkdir(parents=True)
+    (checkout / "benchmarks" / "generalisation.py").write_text(
+        "print('starting')\nraise SystemExit('generalisation: error: --n-envs is not an option here')\n")
+    with pytest.raises(SystemExit) as failed:
+        bench.main([*TINY, "--reference", str(checkout)])
+    message = str(failed.value)
+    assert "\n" not in message
+    assert "exit 1" in message and message.count("--n-envs is not an option here") == 1
+    assert f"run {checkout / 'benchmarks' / 'generalisation.py'} --rows" in message
