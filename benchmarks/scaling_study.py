@@ -11,7 +11,8 @@ the optimum per robot (the mean over robots of the single-robot shortest-path
 optimum, ``10 - 0.1 * (L - 1)``), capped at ``--cap`` training episodes; a run
 that does not get there by the cap counts as "not reached". A run stops
 training at the first check (every 25 episodes) after it got there. The median over
-seeds is reported (not reached if most seeds do not reach it).
+seeds is reported (not reached if most seeds do not reach it, with the highest
+trailing mean the seeds that missed got to, beside the target).
 
 Both trainers use the same named preset (``--preset``, default ``tuned``),
 each with the observation mode the preset trains it on (``tuned``: the
@@ -30,13 +31,14 @@ import argparse
 import csv
 import dataclasses
 import statistics
+import textwrap
 import time
 from pathlib import Path
 
 from warehouse_env.config import OBSERVATION_MODES, WarehouseConfig
 from warehouse_rl.commands.options import parse_int_list
 from warehouse_rl.common import read_log
-from warehouse_rl.experiments.analysis import episodes_to_reach, optimum_returns, pyplot
+from warehouse_rl.experiments.analysis import best_trailing_mean, episodes_to_reach, optimum_returns, pyplot
 from warehouse_rl.experiments.pool import run_all
 from warehouse_rl.experiments.presets import learner_config, preset_observation
 from warehouse_rl.experiments.runner import RunSpec, claim_folders
@@ -106,14 +108,14 @@ def plot(rows: list[dict], path: Path, *, cap: int, title: str) -> Path:
             ax.plot([xi for xi, p in zip(x, points) if p[1] is not None],
                     [yi for yi, p in zip(y, points) if p[1] is not None], "o", color=colours[grid], markersize=4)
     ax.axhline(cap, color="grey", linestyle=":", linewidth=1)
-    ax.text(ax.get_xlim()[0], cap, f" cap {cap} (x: not reached)", fontsize=7, va="bottom")
+    ax.text(ax.get_xlim()[1], cap, f"cap {cap} (x: not reached) ", fontsize=7, va="bottom", ha="right")
     ax.set_xscale("log", base=2)
     counts = sorted({r["robots"] for r in rows})
     ax.set_xticks(counts, [str(n) for n in counts])
     ax.set_ylim(0, cap * 1.15)
     ax.set_xlabel("robots")
     ax.set_ylabel(f"episodes to {TARGET:.0%} of the optimum")
-    ax.set_title(title, fontsize=9)
+    ax.set_title(textwrap.fill(title, 80), fontsize=8)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
@@ -123,13 +125,19 @@ def plot(rows: list[dict], path: Path, *, cap: int, title: str) -> Path:
 
 
 def markdown(rows: list[dict], cap: int) -> str:
-    """One line per grid and robot count, Q-learning beside DQN."""
+    """One line per grid and robot count, Q-learning beside DQN; where most seeds miss the target, the
+    highest trailing mean the seeds that missed it reached, beside the target."""
     def cell(row):
         if row is None:
             return "-"
         reached = sum(v is not None for v in row["episodes"])
-        median = f"{row['median']:.0f}" if row["median"] is not None else f"not reached (> {cap})"
-        return f"{median} ({reached} of {len(row['episodes'])} seeds)"
+        if row["median"] is not None:
+            return f"{row['median']:.0f} ({reached} of {len(row['episodes'])} seeds)"
+        missed = max(b for b, e in zip(row["best"], row["episodes"]) if e is None)
+        label = "best" if not reached else "the other at best" if len(row["episodes"]) - reached == 1 else (
+            "the others at best")
+        return (f"not reached (> {cap}) ({reached} of {len(row['episodes'])} seeds; "
+                f"{label} {missed:.2f} of {TARGET * row['optimum']:.2f})")
 
     keyed = {(r["grid"], r["robots"], r["algorithm"]): r for r in rows}
     lines = ["| grid | robots | optimum per robot | Q-learning | DQN |", "|---|---|---|---|---|"]
@@ -202,15 +210,20 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for grid, n, algorithm in points:
         target = targets[grid, n]
-        reached = [episodes_to_reach(read_log(s.log), target, args.window) for s in specs[grid, n, algorithm]]
+        logs = [read_log(s.log) for s in specs[grid, n, algorithm]]
+        reached = [episodes_to_reach(log, target, args.window) for log in logs]
         rows.append({"grid": grid, "robots": n, "algorithm": algorithm, "optimum": target / TARGET,
-                     "episodes": reached, "median": median_or_none(reached)})
+                     "episodes": reached, "median": median_or_none(reached),
+                     "best": [best_trailing_mean(log, args.window) for log in logs]})
     with atomic_file(out / "scaling.csv", "w") as f:
         writer = csv.writer(f)
-        writer.writerow(["grid", "robots", "algorithm", "optimum_per_robot", "median_episodes", "episodes_per_seed"])
+        writer.writerow(["grid", "robots", "algorithm", "optimum_per_robot", "median_episodes", "episodes_per_seed",
+                         "best_mean_per_seed"])
         for r in rows:
             per_seed = ";".join("none" if v is None else str(v) for v in r["episodes"])
-            writer.writerow([r["grid"], r["robots"], r["algorithm"], round(r["optimum"], 3), r["median"], per_seed])
+            best = ";".join(f"{v:.2f}" for v in r["best"])
+            writer.writerow([r["grid"], r["robots"], r["algorithm"], round(r["optimum"], 3), r["median"], per_seed,
+                             best])
     seen = ", ".join(f"{a} on {observations[a]}" for a in algorithms)
     title = (f"episodes to {TARGET:.0%} of the optimum (trailing {args.window}), preset {args.preset} ({seen}), "
              f"{args.seeds} seed(s), cap {args.cap}, {args.max_cycles} cycles")

@@ -243,3 +243,9 @@ def test_a_stopped_study_exits_130_without_a_traceback(name, load_benchmark, tmp
     argv = ["--quick", "--out", str(tmp_path / "out")] if name == "scaling_study" else [
         "--cases", "1", "--seeds", "1", "--episodes", "3", "--window", "2", "--out", str(tmp_path / "out")]
     assert module.main(argv) == 130
+
+
+def test_best_trailing_mean_is_the_highest_point_of_the_trailing_mean(tmp_path):
+    rows = write_log(tmp_path / "e.csv", {"robot_0": [0.0, 6.0, 2.0, 2.0], "robot_1": [2.0, 6.0, 2.0, 0.0]})
+    # per-episode means 1, 6, 2, 1; trailing mean of 2: 1, 3.5, 4, 1.5
+    assert analysis.best_trailing_mean(rows, window=2) == pytest.approx(4.0)

@@ -144,16 +144,26 @@ def moving_mean(values: Sequence[float], window: int) -> np.ndarray:
     return (sums[idx] - sums[lo]) / (idx - lo)
 
 
-def episodes_to_reach(rows: Sequence[Mapping], target: float, window: int = 20) -> int | None:
-    """First episode at which the trailing ``window``-episode mean of the reward per
-    agent reaches ``target``; None if it never does in the log."""
+def trailing_means(rows: Sequence[Mapping], window: int = 20) -> tuple[list[int], np.ndarray]:
+    """The episodes of a log and, at each, the trailing ``window``-episode mean of the reward per agent."""
     per_episode: dict[int, list[float]] = {}
     for row in rows:
         per_episode.setdefault(int(row["episode"]), []).append(float(row["return"]))
     episodes = sorted(per_episode)
-    smooth = moving_mean([np.mean(per_episode[e]) for e in episodes], window)
+    return episodes, moving_mean([np.mean(per_episode[e]) for e in episodes], window)
+
+
+def episodes_to_reach(rows: Sequence[Mapping], target: float, window: int = 20) -> int | None:
+    """First episode at which the trailing ``window``-episode mean of the reward per
+    agent reaches ``target``; None if it never does in the log."""
+    episodes, smooth = trailing_means(rows, window)
     hits = np.flatnonzero(smooth >= target)
     return int(episodes[hits[0]]) if hits.size else None
+
+
+def best_trailing_mean(rows: Sequence[Mapping], window: int = 20) -> float:
+    """The highest trailing ``window``-episode mean of the reward per agent in a log."""
+    return float(np.max(trailing_means(rows, window)[1]))
 
 
 def _fmt(value: float, digits: int = 2) -> str:
