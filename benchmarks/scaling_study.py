@@ -134,8 +134,8 @@ def markdown(rows: list[dict], cap: int) -> str:
         if row["median"] is not None:
             return f"{row['median']:.0f} ({reached} of {len(row['episodes'])} seeds)"
         missed = max(b for b, e in zip(row["best"], row["episodes"]) if e is None)
-        label = "best" if not reached else "the other at best" if len(row["episodes"]) - reached == 1 else (
-            "the others at best")
+        others = len(row["episodes"]) - reached
+        label = "best" if not reached else "the other at best" if others == 1 else "the others at best"
         return (f"not reached (> {cap}) ({reached} of {len(row['episodes'])} seeds; "
                 f"{label} {missed:.2f} of {TARGET * row['optimum']:.2f})")
 
