@@ -157,12 +157,15 @@ def reference_seconds(checkout: str, args: argparse.Namespace) -> tuple[float, f
     subprocess's imports and its one held-out map too.
     """
     script = Path(checkout) / "benchmarks" / "generalisation.py"
-    if not script.is_file() or not (Path(checkout) / "trainers").is_dir():
+    trainers = Path(checkout, "trainers", "warehouse_rl")
+    if not trainers.is_dir():
+        trainers = Path(checkout, "trainers")  # before the folder took its import name
+    if not script.is_file() or not trainers.is_dir():
         raise SystemExit(f"--reference {checkout}: not a checkout of this project (no benchmarks/generalisation.py "
                          "and trainers/ in it)")
     with tempfile.TemporaryDirectory() as packages:
         os.symlink(Path(checkout, "warehouse_env").resolve(), Path(packages, "warehouse_env"))
-        os.symlink(Path(checkout, "trainers").resolve(), Path(packages, "warehouse_rl"))
+        os.symlink(trainers.resolve(), Path(packages, "warehouse_rl"))
         command = [sys.executable, str(script), "--rows", str(args.rows), "--cols", str(args.cols), "--robots",
                    str(args.robots), "--density", str(args.density), "--max-cycles", str(args.max_cycles),
                    "--timesteps", str(args.timesteps), "--seed", str(args.seed), "--maps", "1", "--no-baseline"]

@@ -50,8 +50,8 @@ def _imports(path: Path, package: str) -> set[str]:
 
 def _graph() -> dict[str, set[str]]:
     graph = {}
-    for path in sorted((ROOT / "trainers").rglob("*.py")):
-        name = "warehouse_rl." + ".".join(path.relative_to(ROOT / "trainers").with_suffix("").parts)
+    for path in sorted((ROOT / "trainers" / "warehouse_rl").rglob("*.py")):
+        name = "warehouse_rl." + ".".join(path.relative_to(ROOT / "trainers" / "warehouse_rl").with_suffix("").parts)
         graph[name.removesuffix(".__init__")] = _imports(path, "warehouse_rl")
     return graph
 

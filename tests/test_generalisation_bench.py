@@ -48,11 +48,12 @@ TINY = ["--robots", "2", "--max-cycles", "20", "--timesteps", "256", "--maps", "
 def test_profile_splits_the_training_time_and_the_reference_is_timed_by_its_own_benchmark(bench, tmp_path, capsys):
     checkout = tmp_path / "earlier"
     (checkout / "benchmarks").mkdir(parents=True)
-    (checkout / "trainers").mkdir()
-    (checkout / "warehouse_env").mkdir()
+    for package in ("trainers/warehouse_rl", "warehouse_env"):
+        (checkout / package).mkdir(parents=True)
+        (checkout / package / "__init__.py").write_text("")
     (checkout / "benchmarks" / "generalisation.py").write_text(
         "import os, sys, warehouse_rl\n"
-        f"assert os.path.realpath(warehouse_rl.__path__[0]) == {str(checkout / 'trainers')!r}\n"
+        f"assert os.path.realpath(warehouse_rl.__path__[0]) == {str(checkout / 'trainers' / 'warehouse_rl')!r}\n"
         "assert sys.argv[sys.argv.index('--timesteps') + 1] == '256'\n"
         "print('shared PPO policy (...): trained 256 robot steps, 3 episodes, 4000 s')\n")
     bench.main([*TINY, "--profile", "--reference", str(checkout)])
