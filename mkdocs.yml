@@ -30,6 +30,7 @@ nav:
   - Batch simulator: vector_env.md
   - Planning: planning.md
   - Trainers: trainers.md
+  - Determinism: determinism.md
   - Shared policy: shared_policy.md
   - Results: results.md
   - Benchmarks: benchmarks.md

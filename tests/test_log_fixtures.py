@@ -1,15 +1,18 @@
-"""Training logs stay byte for byte what the recorded fixtures hold.
+"""Training logs stay byte for byte what the recorded fixtures hold, on any x86-64 CPU.
 
 Each entry of :data:`RUNS` is a ``warehouse-rl train`` call (one after the
 other for a resumed run); ``tests/fixtures/logs/<name>.csv`` is the
-``episodes.csv`` it wrote when the fixtures were recorded. Any change to a
-learner, the env or the seeding that changes a single number fails here.
-Record them again (only after a change meant to alter results) with
-``python tests/test_log_fixtures.py``.
+``episodes.csv`` it wrote when the fixtures were recorded. The runs are
+recorded and checked in the portable determinism mode (a fresh process with
+``WAREHOUSE_RL_DETERMINISM=portable``), whose bits do not depend on the CPU.
+Any change to a learner, the env or the seeding that changes a single number
+fails here. Record them again (only after a change meant to alter results)
+with ``python tests/test_log_fixtures.py``.
 """
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -44,28 +47,35 @@ RUNS = {
 """Fixture name -> the ``warehouse-rl train`` arguments of each call (``--out`` and ``--quiet`` added)."""
 
 
-def train_log(name: str, out: Path) -> bytes:
-    """The ``episodes.csv`` that the calls of ``RUNS[name]`` write into ``out``."""
+def train_log(name: str, out: str) -> str:
+    """The ``episodes.csv`` that the calls of ``RUNS[name]`` write into the folder ``out``, and the mode they ran in."""
     for argv in RUNS[name]:
-        assert main(["train", *argv, "--out", str(out), "--quiet"]) == 0
-    return (out / "episodes.csv").read_bytes()
+        assert main(["train", *argv, "--out", out, "--quiet"]) == 0
+    config = json.loads((Path(out) / "config.json").read_text())
+    with open(Path(out) / "episodes.csv", newline="") as log:  # as written: the csv module ends rows with \r\n
+        return {"log": log.read(), "mode": config["machine"]["mode"]}
 
 
 @pytest.mark.parametrize("name", sorted(RUNS))
-def test_log_is_byte_identical_to_its_fixture(name, tmp_path, capsys):
-    expected = (FIXTURES / f"{name}.csv").read_bytes()
+def test_log_is_byte_identical_to_its_fixture(name, tmp_path, portable_call):
+    expected = (FIXTURES / f"{name}.csv").read_bytes().decode()
     assert len(expected.splitlines()) > 20
-    assert train_log(name, tmp_path / name) == expected
+    run = portable_call("test_log_fixtures", "train_log", name, str(tmp_path / name))
+    assert run["mode"] == "portable"
+    assert run["log"] == expected
 
 
 def record() -> None:
-    """Write every fixture from the code as it is now."""
+    """Write every fixture from the code as it is now, in the portable mode."""
     import tempfile
 
+    from warehouse_rl import determinism
+
+    determinism.use("portable")
     FIXTURES.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         for name in RUNS:
-            (FIXTURES / f"{name}.csv").write_bytes(train_log(name, Path(tmp) / name))
+            (FIXTURES / f"{name}.csv").write_bytes(train_log(name, str(Path(tmp) / name))["log"].encode())
             print(f"wrote {FIXTURES / name}.csv")
 
 

@@ -2,9 +2,13 @@
 
 Section 1 pastes the ``table4.md`` that ``make reproduce`` writes, between
 ``<!-- make reproduce: table4.md -->`` and ``<!-- end of table4.md -->``.
-Runs are deterministic, so retraining a run gives the numbers printed for it
-to the last digit; a change of the env or the learners that moves them fails
-here until the docs are regenerated.
+Tabular Q-learning uses numpy's exact arithmetic only, so retraining one of
+its runs gives the numbers printed to the last digit on any x86-64 CPU. A DQN
+run's float32 arithmetic rounds by the CPU's instruction set, so on another
+machine it gives other numbers: the docs state how far they moved across the
+machines and settings measured, and a DQN run retrained here must land within
+that. A change of the env or the learners that moves them fails here until
+the docs are regenerated.
 """
 
 from __future__ import annotations
@@ -65,6 +69,14 @@ def test_the_side_by_side_means_are_the_means_of_the_seeds():
     assert seen >= 3 * 13
 
 
+def stated_spread() -> tuple[float, float]:
+    """How far a tuned DQN run's reward and moves per robot moved across machines, as section 1 states it."""
+    found = re.search(r"a tuned DQN run's reward per robot moved by at most ([\d.]+) and its moves by at most "
+                      r"([\d.]+)", " ".join(RESULTS.read_text().split()))
+    assert found, "docs/results.md section 1 no longer states the spread of DQN's numbers across machines"
+    return float(found.group(1)), float(found.group(2))
+
+
 @pytest.mark.parametrize(("preset", "case", "trainer", "seed"), RETRAINED, ids=lambda v: str(v))
 def test_a_run_of_the_docs_gives_the_numbers_printed(preset, case, trainer, seed, tmp_path):
     if trainer == "dqn":
@@ -74,5 +86,10 @@ def test_a_run_of_the_docs_gives_the_numbers_printed(preset, case, trainer, seed
                                       "--seed", str(seed), "--seeds", "1"])
     (spec,) = preset_specs(args, preset, run_plan([case], trainer), tmp_path, {case: 1})[case, trainer]
     last = run_one(spec)["last"]
-    assert [f"{v['return']:.2f}" for v in last.values()] == printed[0]
-    assert [f"{v['moves']:.1f}" for v in last.values()] == printed[1]
+    if trainer == "q":  # exact arithmetic: the same digits on any CPU
+        assert [f"{v['return']:.2f}" for v in last.values()] == printed[0]
+        assert [f"{v['moves']:.1f}" for v in last.values()] == printed[1]
+        return
+    reward, moves = stated_spread()
+    assert [v["return"] for v in last.values()] == pytest.approx([float(r) for r in printed[0]], abs=reward + 0.005)
+    assert [v["moves"] for v in last.values()] == pytest.approx([float(m) for m in printed[1]], abs=moves + 0.05)

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -429,43 +428,6 @@ def test_cli_train_and_evaluate_write_the_common_csv(tmp_path):
     trained, greedy = read_log(run / "episodes.csv"), read_log(evaluation / "episodes.csv")
     assert [r["episode"] for r in trained] == [0, 1, 2, 3]
     assert [r["agent"] for r in greedy] == ["robot_0", "robot_0"]
-
-
-FIXTURE = Path(__file__).parent / "fixtures" / "shared_policy_logs.json"
-"""Episode logs and parameter digests recorded with the adapter that stepped Python copies of the parallel env."""
-RANDOM_MAPS = WarehouseConfig.random(7, 8, 3, 0.15, seed=3, random_maps=0.15, max_cycles=40)
-RECORDED = {
-    "ppo-random-maps-masked": (SharedPPOLearner, RANDOM_MAPS, dict(
-        n_envs=2, n_steps=32, batch_size=64, n_epochs=2, features_dim=16, hidden=16, train_max_cycles=12,
-        distances="shelves+robots", mask_blocked=True), 3 * 2 * 3 * 32),
-    "ppo-case5-shelves": (SharedPPOLearner, warehouse_env.paper_case(5), dict(
-        n_envs=2, n_steps=32, batch_size=64, n_epochs=2, features_dim=16, hidden=16, train_max_cycles=20,
-        distances="shelves", shaping=0.0), 2 * 2 * 4 * 32),
-    "ppo-case2-plain": (SharedPPOLearner, warehouse_env.paper_case(2), dict(
-        n_envs=3, n_steps=16, batch_size=32, n_epochs=2, features_dim=16, hidden=16, train_max_cycles=20),
-        3 * 3 * 2 * 16),
-    "dqn-random-maps": (SharedDQNLearner, RANDOM_MAPS, dict(
-        n_envs=2, learning_starts=50, batch_size=32, train_max_cycles=10, features_dim=16, hidden=16,
-        distances="shelves+robots"), 400),
-}
-
-
-@pytest.mark.parametrize("name", list(RECORDED))
-def test_training_on_the_batch_simulator_repeats_the_recorded_logs_and_parameters_bit_for_bit(name, tmp_path):
-    pytest.importorskip("sb3_contrib")
-    import hashlib
-    import json
-
-    cls, env, fields, timesteps = RECORDED[name]
-    learner = cls(env, cls.Config(**fields), seed=1)
-    learner.learn(timesteps=timesteps, log=tmp_path / "episodes.csv", progress=False)
-    digest = hashlib.sha256()
-    for value in learner.model.policy.state_dict().values():
-        digest.update(value.numpy().tobytes())
-    recorded = json.loads(FIXTURE.read_text())[name]
-    assert (tmp_path / "episodes.csv").read_text() == recorded["episodes_csv"]
-    assert learner.timesteps_done == recorded["timesteps_done"]
-    assert digest.hexdigest() == recorded["parameters_sha256"]
 
 
 def test_both_backends_give_the_same_slots():

@@ -1,7 +1,9 @@
 """What every trainer shares: per-agent episode metrics from the AEC loop, and the episode log.
 
-The trainers talk to an environment only through the PettingZoo AEC API
-(``agent_iter``, ``last``, ``step``). Metrics come from what that API gives:
+The independent trainers, and every trainer's evaluation, talk to an
+environment only through the PettingZoo AEC API (``agent_iter``, ``last``,
+``step``); the shared-policy learners train on the batch simulator and log
+the same columns. Metrics come from what that API gives:
 the return is the sum of the rewards ``last()`` reports, moves are the
 non-None actions taken, ``delivered`` and ``truncated`` are the final
 termination and truncation flags, and collisions are read from

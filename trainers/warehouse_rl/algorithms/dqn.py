@@ -39,6 +39,7 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import setting
+from warehouse_rl import determinism
 from warehouse_rl.algorithms.checkpoints import (
     UNREADABLE,
     CheckpointError,
@@ -113,6 +114,7 @@ class DQNLearner(IndependentLearner):
             )
         n, config = len(self.agents), self.config
         self.n_in = int(np.prod(next(iter(shapes))))
+        determinism.require()
         self.nets = make_networks(config.backend, n, self.n_in, config.hidden, self.n_actions[0], config,
                                   self._torch_seed)
         self.memory = ReplayMemory(n, config.memory, self.n_in)

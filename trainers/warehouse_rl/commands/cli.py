@@ -13,6 +13,7 @@ import os
 import re
 import sys
 
+from warehouse_rl import determinism
 from warehouse_rl.experiments.runs import Stopped
 
 COMMAND_MODULES = (
@@ -56,6 +57,10 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train, evaluate and plan in the multi-robot warehouse (Dalbom and Eriksson, 2019).",
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--determinism", choices=determinism.MODES, default=None,
+                        help="fast: this CPU's fastest kernels, runs repeat bit for bit on this machine; portable: "
+                             "kernels that give the same bits on any x86-64 CPU, slower (default: "
+                             f"${determinism.VARIABLE}, else fast; docs/determinism.md)")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
         importlib.import_module(f"warehouse_rl.commands.{name}").register(subparsers)
@@ -87,12 +92,17 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; a mistake in its input is one ``warehouse-rl COMMAND: error: ...`` line and exit 2."""
     args = build_parser().parse_args(argv)
     try:
+        if args.determinism is not None:
+            determinism.use(args.determinism)  # first: torch reads its settings at its first computation
+        determinism.require()
         code = int(args.func(args) or 0)
         sys.stdout.flush()  # here, so that a closed pipe (``| head``) is caught below, not at exit
         return code
     except ModuleNotFoundError as err:
         message = _missing_extra(err)
     except (ValueError, TypeError) as err:
+        message = str(err)
+    except determinism.DeterminismError as err:
         message = str(err)
     except OSError as err:
         if isinstance(err, BrokenPipeError):  # the reader went away (``| head``): stop quietly

@@ -18,9 +18,11 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
 from warehouse_env.validation import check_int
+from warehouse_rl import determinism
 from warehouse_rl.commands.helpers import make_env, optimum, summary
 from warehouse_rl.commands.options import CONFIG_FILE, LOG_FILE, add_config_options, config_overrides
 from warehouse_rl.common import require
@@ -65,6 +67,20 @@ def _refuse_changes(args: argparse.Namespace, saved: dict, config_path: Path) ->
                              f"leave out {option} {value}, or train a new run into another --out")
 
 
+def _check_machine(saved: dict | None, config_path: Path) -> None:
+    """``--resume`` runs in the determinism mode the run began in; on another CPU in the fast mode it says so."""
+    if saved is None:  # a run from before the machine was recorded
+        return
+    now = determinism.machine()
+    if saved["mode"] != now["mode"]:
+        raise ValueError(f"{config_path} began in determinism mode {saved['mode']!r} and this process computes in "
+                         f"{now['mode']!r}: resume it with warehouse-rl --determinism {saved['mode']} train --resume")
+    if saved["mode"] == "fast" and (saved.get("cpu"), saved.get("capability")) != (now["cpu"], now.get("capability")):
+        print(f"note: {config_path} began on {saved['cpu']} ({saved.get('capability')}) and continues on "
+              f"{now['cpu']} ({now.get('capability')}): in the fast mode a run repeats bit for bit only on one kind "
+              "of CPU", file=sys.stderr)
+
+
 def train(args: argparse.Namespace) -> int:
     """Train (or, with ``--resume``, continue) one learner; write the log, checkpoint and config."""
     from warehouse_rl.common import read_log, tensorboard_writer_class
@@ -98,6 +114,7 @@ def train(args: argparse.Namespace) -> int:
             raise ValueError("--resume continues the run in --out and --force replaces it: give one of them")
         record = read_run_config(config_path)
         _refuse_changes(args, record, config_path)
+        _check_machine(record.get("machine"), config_path)
         cls = learner_class(record["algo"])
         env = make_env(record["case"], record["reward_closer"], record["max_cycles"], record["observation"])
         checkpoint = out / record["checkpoint"]
@@ -127,7 +144,7 @@ def train(args: argparse.Namespace) -> int:
             "preset": args.preset, "reward_closer": args.reward_closer, "max_cycles": args.max_cycles,
             "observation": args.observation,
             "options": config_overrides(args), "config": dataclasses.asdict(learner.config),
-            "checkpoint": checkpoint.name,
+            "checkpoint": checkpoint.name, "machine": determinism.machine(),
         }
         remove(existing)
     record = {**record, "episodes": target, "episodes_done": learner.episodes_done}

@@ -13,6 +13,7 @@ import argparse
 import json
 from pathlib import Path
 
+from warehouse_rl import determinism
 from warehouse_rl.common import read_log
 from warehouse_rl.experiments.analysis import (
     CASE_ALGORITHMS,
@@ -126,9 +127,11 @@ def write_outputs(out: Path, summaries: list[dict], header: dict) -> None:
         f"ours: mean ± sd over seeds of each run's mean over its last {header['window']} episodes.\n\n"
         + table_iv_markdown(summaries)
         + greedy_section
+        + f"\nMade on {determinism.describe()}.\n"
     )
     write_text(out / "table4.md", text)
-    write_text(out / "summary.json", json.dumps({**header, "cases": summaries}, indent=1))
+    write_text(out / "summary.json", json.dumps({**header, "machine": determinism.machine(), "cases": summaries},
+                                                indent=1))
 
 
 def write_comparison(out: Path, summaries: dict[str, list[dict]], args: argparse.Namespace, seconds: float) -> None:
@@ -146,7 +149,8 @@ def write_comparison(out: Path, summaries: dict[str, list[dict]], args: argparse
     cpu = sum(runs.values()) if None not in runs.values() else None
     timing = f"{len(runs)} runs" + ("" if cpu is None else f", {cpu:.0f} CPU s in all")
     text = comparison_markdown(summaries, episodes=args.episodes, window=args.window)
-    write_text(out / "table4.md", text + f"\n{timing}; this call took {seconds:.0f} s with {args.jobs} processes.\n")
+    write_text(out / "table4.md", text + f"\n{timing}; this call took {seconds:.0f} s with {args.jobs} processes.\n"
+               f"Made on {determinism.describe()}.\n")
     write_text(out / "summary.json", json.dumps({"presets": list(summaries), "episodes": args.episodes,
                                                  "window": args.window, "seconds": seconds,
-                                                 "cases": summaries}, indent=1))
+                                                 "machine": determinism.machine(), "cases": summaries}, indent=1))

@@ -30,6 +30,7 @@ from stable_baselines3.common.utils import configure_logger
 
 import warehouse_env
 from warehouse_env.config import WarehouseConfig
+from warehouse_rl import determinism
 from warehouse_rl.algorithms.independent import (
     UNREADABLE,
     CheckpointError,
@@ -71,6 +72,7 @@ class SharedPolicyLearner:
         if not isinstance(config, self.Config):
             raise TypeError(f"config must be a {self.Config.__name__}, got {type(config).__name__}")
         check_int("seed", seed, minimum=0)
+        determinism.require()
         self.env_config = _channels_config(env)
         self.config = config
         self.seed = int(seed)
