@@ -22,9 +22,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
 
 import warehouse_env
-from warehouse_env import WarehouseConfig, paper_case
+from warehouse_env import WarehouseConfig, paper_case, vector, vector_buffers
 from warehouse_env.batch import rules as batch_rules
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "vector_env.md"
@@ -266,6 +268,8 @@ def test_bad_arguments_and_calls_say_what_to_do():
         warehouse_env.vector_env(num_envs=1, render_mode="ansi")
     with pytest.raises(TypeError, match="unknown warehouse option"):
         warehouse_env.vector_env(num_envs=1, rows_=3)
+    with pytest.raises(TypeError, match=r"copy must be True \(return copies\) or False"):
+        warehouse_env.vector_env(num_envs=1, copy="no")
     vec = warehouse_env.vector_env(num_envs=1)
     with pytest.raises(RuntimeError, match=r"call reset\(\) before step_turn"):
         vec.step_turn(np.zeros(1, dtype=np.int64))
@@ -278,6 +282,150 @@ def test_bytes_per_warehouse_grow_with_the_batch_not_per_warehouse():
     small = warehouse_env.vector_env(num_envs=2).nbytes_per_env
     assert small == warehouse_env.vector_env(num_envs=64).nbytes_per_env
     assert 4 * 100 < small < 20_000  # four robots' 10 x 10 int8 observations, three times, and the state
+
+
+def leaves(item) -> list:
+    """The arrays of a call's result in a fixed order (dicts key by key)."""
+    return [a for x in item for a in ([x[k] for k in sorted(x)] if isinstance(x, dict) else [x])]
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_spaces_are_the_parallel_envs_batched(name):
+    config = CONFIGS[name]
+    vec, env = warehouse_env.vector_env(config, num_envs=3), warehouse_env.parallel_env(config)
+    agent = env.possible_agents[-1]
+    assert vec.single_observation_space == env.observation_space(agent)
+    assert vec.single_action_space == env.action_space(agent) == spaces.Discrete(4)
+    assert vec.action_space == spaces.MultiDiscrete(np.full((3, config.n_robots), 4))
+    single, batched = vec.single_observation_space, vec.observation_space
+    pairs = [(single[k], batched[k]) for k in single] if isinstance(single, spaces.Dict) else [(single, batched)]
+    assert isinstance(batched, type(single)) and pairs
+    for one, many in pairs:
+        assert many.shape == (3, config.n_robots, *one.shape) and many.dtype == one.dtype
+        assert (many.low == one.low).all() and (many.high == one.high).all()
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_returned_observations_and_actions_are_in_the_spaces(name, backend):
+    config = CONFIGS[name]
+    vec = warehouse_env.vector_env(config, num_envs=4, seed=2, backend=backend)
+    vec.action_space.seed(2)
+    turn_space = batch_space(vec.single_observation_space, 4)
+    observations, _ = vec.reset()
+    assert vec.observation_space.contains(observations)
+    for _ in range(30):  # episodes of 25 to 30 cycles: auto-resets included
+        actions = vec.action_space.sample()
+        observations, *_, infos = vec.step(actions)
+        assert vec.observation_space.contains(observations)
+    assert vec.observation_space.contains(vec.observation_space.sample())
+    assert not vec.observation_space.contains(row(observations, slice(0, 3)))  # a batch of 3, not 4
+    assert turn_space.contains(vec.step_turn(np.zeros(4, dtype=np.int64))[0])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_kept_arrays_survive_with_copy_and_are_overwritten_without(backend):
+    config = paper_case(5, max_cycles=4, action_mask=True)
+    pair = {copy: warehouse_env.vector_env(config, num_envs=6, seed=1, backend=backend, copy=copy)
+            for copy in (True, False)}
+    rng = np.random.default_rng(1)
+    kept = {copy: [vec.reset()] for copy, vec in pair.items()}
+    for _ in range(9):  # two auto-resets: every final_* array is written
+        actions = rng.integers(0, 4, (6, 4))
+        for copy, vec in pair.items():
+            kept[copy].append(vec.step(actions))
+    kept[True].append(pair[True].step_turn(actions[:, 0]))
+    kept[False].append(pair[False].step_turn(actions[:, 0]))
+    snapshots = [[a.copy() for a in leaves(result)] for result in kept[True]]
+    pair[True].step_turn(actions[:, 1])
+    for result, snapshot in zip(kept[True], snapshots):
+        assert all(np.array_equal(a, b) for a, b in zip(leaves(result), snapshot))
+    for first, second in zip(kept[True], kept[True][1:]):
+        assert first[-1] is not second[-1]
+        assert not any(np.shares_memory(a, b) for a in leaves(first) for b in leaves(second))
+    first, second = kept[False][1], kept[False][2]
+    assert first[-1] is second[-1] and all(a is b for a, b in zip(leaves(first), leaves(second)))
+    assert not np.array_equal(first[0], snapshots[1][0]), "copy=False: the next calls overwrite the buffers"
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_copy_changes_no_value_but_the_final_rows_not_valid(backend):
+    """Both settings give the same arrays; with copy=True, the final_* rows where no episode ended are zero."""
+    config = CONFIGS["local3-flat-masked-remove-random-closer-5x3"]
+    pair = [warehouse_env.vector_env(config, num_envs=7, seed=4, backend=backend, copy=copy) for copy in (True, False)]
+    results = [vec.reset() for vec in pair]
+    rng = np.random.default_rng(4)
+    ended = 0
+    for _ in range(60):
+        copied, buffers = results
+        assert sorted(copied[-1]) == sorted(buffers[-1])
+        for got, expected in zip(copied[:-1], buffers[:-1]):
+            assert_same(got, expected, "outputs")
+        over = copied[-1]["episode_end"]
+        ended += int(over.sum())
+        for key, value in copied[-1].items():
+            if key.startswith("final_"):
+                assert_same(value[over], buffers[-1][key][over], key)
+                assert not value[~over].any(), key
+            else:
+                assert_same(value, buffers[-1][key], key)
+        actions = rng.integers(0, 4, (7, config.n_robots))
+        results = [vec.step(actions) for vec in pair]
+    assert ended >= 5
+
+
+def test_close_and_the_context_manager():
+    with warehouse_env.vector_env(num_envs=2, seed=0) as vec:
+        observations, _ = vec.reset()
+        assert not vec.closed
+    assert vec.closed and observations.shape == (2, 4, 10, 10)  # what was returned stays
+    vec.close()  # again: nothing
+    for call in (lambda: vec.step(np.zeros((2, 4), dtype=np.int64)), lambda: vec.step_turn(np.zeros(2, dtype=int)),
+                 vec.reset, lambda: vec.episode_summary(0), lambda: vec.boards):
+        with pytest.raises(RuntimeError, match=r"on a closed vector_env: .*make a new one"):
+            call()
+    with pytest.raises(RuntimeError, match=r"^step\(\) on a closed"):
+        vec.step(np.zeros((2, 4), dtype=np.int64))
+    assert vec.observation_space.shape == (2, 4, 10, 10) and vec.num_envs == 2  # spaces outlive close
+    with pytest.raises(KeyError), warehouse_env.vector_env(num_envs=1) as other:
+        raise KeyError("an error inside the block")
+    assert other.closed
+
+
+def test_metadata_is_the_envs_without_rendering():
+    vec = warehouse_env.vector_env(num_envs=1)
+    assert vec.metadata["name"] == warehouse_env.parallel_env().metadata["name"]
+    assert vec.metadata["render_modes"] == [] and vec.render_mode is None
+
+
+def test_a_batch_that_cannot_fit_is_refused_before_anything_is_allocated(monkeypatch):
+    per_env = warehouse_env.vector_env(num_envs=1).nbytes_per_env
+    monkeypatch.setattr(vector_buffers, "memory_limit", lambda: (10 * per_env, "a test's limit"))
+    assert warehouse_env.vector_env(num_envs=10).nbytes_per_env == per_env
+
+    def allocates(*args):
+        raise AssertionError("allocated before the refusal")
+
+    monkeypatch.setattr(vector.batch, "new_state", allocates)
+    monkeypatch.setattr(vector, "new_buffers", allocates)
+    need = f"{11 * per_env:,}"
+    with pytest.raises(ValueError, match=rf"^num_envs=11 needs {need} bytes .*{per_env:,} per warehouse.* of a "
+                                         r"test's limit: pass a smaller num_envs \(at most 10\)"):
+        warehouse_env.vector_env(num_envs=11)
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match=r"^num_envs=1,000,000,000 needs [\d,]+ bytes .*smaller num_envs"):
+        warehouse_env.vector_env(num_envs=10**9)
+
+
+def test_the_memory_limit_is_physical_memory_else_a_fixed_cap(monkeypatch):
+    limit, what = vector_buffers.memory_limit()
+    assert limit > 2**28 and what == "this machine's physical memory"
+
+    def no_sysconf(name):
+        raise ValueError(f"unrecognized configuration name {name}")
+
+    monkeypatch.setattr(vector_buffers.os, "sysconf", no_sysconf)
+    assert vector_buffers.memory_limit()[0] == vector_buffers.FALLBACK_LIMIT == 2**40
 
 
 def test_k1_benchmark_times_every_way_of_running_the_rules(load_benchmark, capsys):

@@ -6,19 +6,21 @@ the batch core (:mod:`warehouse_env.batch`), so its rules are the envs'.
 
 from __future__ import annotations
 
+import functools
 from typing import Literal
 
 import numpy as np
+from gymnasium import spaces
 from gymnasium.utils import seeding
 
 from warehouse_env import batch
+from warehouse_env.adapter import WarehouseAdapter, make_config
 from warehouse_env.batch.features import Boards, boards_of
-from warehouse_env.batch.numpy_calls import FINAL_ROBOT, NumpyCalls
+from warehouse_env.batch.numpy_calls import NumpyCalls
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import N_ACTIONS
-from warehouse_env.env import make_config
-
-_FINAL_ENV = ("success", "cycles", "makespan", "sum_of_costs")
+from warehouse_env.vector_buffers import checked_nbytes_per_env, copied, copied_infos, new_buffers
+from warehouse_env.vector_spaces import batched_action_space, batched_observation_space, robot_spaces
 
 
 class VectorWarehouse:
@@ -31,12 +33,16 @@ class VectorWarehouse:
     ``step``: int ``(num_envs,)`` actions, one move per warehouse by the robot
     whose turn it is, which sees the moves made before it.
 
-    Both return preallocated arrays, overwritten by the next call (copy what
-    you keep): observations, rewards float64 ``(num_envs, robots)``,
+    Both return observations, rewards float64 ``(num_envs, robots)``,
     terminations and truncations bool ``(num_envs, robots)``, and ``infos``, a
-    flat dict of arrays. A robot's flag is True only in the call in which its
-    episode ends (the call in whose dicts the parallel or AEC env last lists
-    it); a robot that does not act gets reward 0 and False flags.
+    flat dict of arrays. With ``copy=True`` (the default, as in Gymnasium's
+    ``SyncVectorEnv``) every returned array and the infos dict are new, and
+    later calls leave them alone; with ``copy=False`` they are the
+    simulator's preallocated buffers, overwritten by the next call (copy
+    what you keep), which saves the copies' time. A robot's flag is True
+    only in the call in which its episode ends (the call in whose dicts the
+    parallel or AEC env last lists it); a robot that does not act gets
+    reward 0 and False flags.
 
     ``infos`` (``(num_envs, robots)`` unless said): ``position`` and
     ``delivery_point`` int ``(..., 2)`` as ``(row, col)``, ``moves``,
@@ -56,7 +62,7 @@ class VectorWarehouse:
     ``final_success``, ``final_cycles``, ``final_makespan`` and
     ``final_sum_of_costs`` (-1 unless every robot delivered), the numbers of
     the envs' ``episode_summary()``. The ``final_*`` rows are valid only where
-    ``episode_end`` is True.
+    ``episode_end`` is True (with ``copy=True`` the others are zero).
 
     Seeding: warehouse k uses the generator that ``reset(seed=seed + k)``
     gives the envs, so with ``num_envs=1`` the simulator follows
@@ -69,66 +75,92 @@ class VectorWarehouse:
     compiled kernels (numba installed: the ``fast`` extra), ``"numpy"`` in
     plain numpy; None (the default) picks numba where it is installed. Both
     give identical results.
+
+    Gymnasium's vector-env conventions: ``num_envs``, ``metadata``,
+    ``single_observation_space`` and ``single_action_space`` (one robot's, as
+    the parallel env's), ``observation_space`` and ``action_space`` (the
+    batch's, ``(num_envs, robots, ...)``, see :mod:`warehouse_env.vector_spaces`),
+    ``close()`` and use as a context manager. It is not a
+    ``gymnasium.vector.VectorEnv``: rewards and flags are per robot,
+    ``(num_envs, robots)``, where Gymnasium's vector wrappers expect one per
+    env. A batch whose arrays would need more than the machine's physical
+    memory is refused with a ValueError before anything is allocated
+    (:func:`~warehouse_env.vector_buffers.checked_nbytes_per_env`).
     """
 
+    metadata = {"name": WarehouseAdapter.metadata["name"], "render_modes": []}
+    """The envs' name; no render modes: the simulator does not render."""
+    render_mode = None
+    """Always None (``vector_env`` refuses a ``render_mode``)."""
+
     def __init__(self, config: WarehouseConfig | None, *, num_envs: int, seed: int | None,
-                 backend: Literal["numba", "numpy"] | None, fields: dict):
+                 backend: Literal["numba", "numpy"] | None, copy: bool, fields: dict):
         config = make_config(config, None, fields)
         if config.render_mode is not None:
             raise ValueError("vector_env does not render: leave render_mode None (render one env() instead)")
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        if not isinstance(copy, bool):
+            raise TypeError(f"copy must be True (return copies) or False (return the reused buffers), got {copy!r}")
         self._seed = _checked_seed(seed)
         self.config = config
         self.num_envs, self.num_robots = int(num_envs), config.n_robots
+        self.copy = copy
+        """Whether the arrays returned by ``reset``, ``step`` and ``step_turn`` are copies (see the class docstring)."""
+        self.closed = False
+        """Whether :meth:`close` was called."""
         self._rules = batch.rules_of(config, backend)
         self.backend = self._rules.backend
         """``"numba"`` or ``"numpy"``: who runs the hot paths."""
-        self._state = batch.new_state(self._rules, self.num_envs)
         mode_shape, mode_dtype = batch.observation_shape(self._rules)
         self.observation_shape = (int(np.prod(mode_shape)),) if config.flatten else mode_shape
         """One robot's observation array (``"observation"`` with ``mask_in_observation``)."""
         self.observation_dtype = np.dtype(np.float32 if config.flatten else mode_dtype)
+        self.nbytes_per_env = checked_nbytes_per_env(self._rules, self.num_envs, self.observation_shape,
+                                                     self.observation_dtype)
+        """Bytes held per warehouse: the state's arrays and every preallocated output."""
+        self._state = batch.new_state(self._rules, self.num_envs)
+        self._buffers = new_buffers(self._rules, self._state, self.observation_shape, self.observation_dtype)
         self._rngs: list | None = None
         self._started = False
-        k, n = self.num_envs, self.num_robots
-        self._all = np.arange(k)
-        self._obs = self._new_observations((k, n))
-        self._turn_obs = self._new_observations((k,))
-        self._rewards = np.zeros((k, n))
-        self._terminations = np.zeros((k, n), dtype=bool)
-        self._truncations = np.zeros((k, n), dtype=bool)
-        self._infos = {
-            "position": np.zeros((k, n, 2), dtype=np.intp), "delivery_point": np.zeros((k, n, 2), dtype=np.intp),
-            "moves": self._state.moves, "collisions": self._state.collisions, "delivered": self._state.done,
-            "return": self._state.returns, "active": np.zeros((k, n), dtype=bool),
-            "episode_end": np.zeros(k, dtype=bool), "agent": self._state.turn,
-        }
-        if config.action_mask:
-            self._infos["action_mask"] = np.zeros((k, n, N_ACTIONS), dtype=np.int8)
-        final = self._new_observations((k, n))
-        if config.mask_in_observation:
-            self._infos["final_observation"], self._infos["final_action_mask"] = final.values()
-        else:
-            self._infos["final_observation"] = final
-        for name, like in zip(FINAL_ROBOT, (self._state.returns, self._state.moves, self._state.collisions, self._state.done)):
-            self._infos[f"final_{name}"] = np.zeros_like(like)
-        for name in _FINAL_ENV:
-            self._infos[f"final_{name}"] = np.zeros(k, dtype=bool if name == "success" else np.int64)
+        self._all = np.arange(self.num_envs)
         if self.backend == "numba":
             from warehouse_env.batch.compiled import CompiledCalls as Calls
         else:
             Calls = NumpyCalls
-        self._calls = Calls(self._rules, self._state, self._obs, self._turn_obs, self._rewards, self._terminations,
-                            self._truncations, self._infos)
+        out = self._buffers
+        self._calls = Calls(self._rules, self._state, out.observations, out.turn_observations, out.rewards,
+                            out.terminations, out.truncations, out.infos)
         """The backend's calls: :class:`~warehouse_env.batch.compiled.CompiledCalls` (one kernel call each) or
         :class:`~warehouse_env.batch.numpy_calls.NumpyCalls`."""
 
-    def _new_observations(self, lead: tuple[int, ...]):
-        obs = np.zeros(lead + self.observation_shape, dtype=self.observation_dtype)
-        if self.config.mask_in_observation:
-            return {"observation": obs, "action_mask": np.zeros(lead + (N_ACTIONS,), dtype=np.int8)}
-        return obs
+    @functools.cached_property
+    def _robot_spaces(self) -> tuple[spaces.Space, spaces.Discrete]:
+        """One robot's observation and action spaces, made on first use (it builds a parallel env)."""
+        return robot_spaces(self.config)
+
+    @property
+    def single_observation_space(self) -> spaces.Space:
+        """One robot's observation space: ``parallel_env(config).observation_space(agent)``."""
+        return self._robot_spaces[0]
+
+    @property
+    def single_action_space(self) -> spaces.Discrete:
+        """One robot's action space: ``Discrete(4)``, as ``parallel_env(config).action_space(agent)``."""
+        return self._robot_spaces[1]
+
+    @functools.cached_property
+    def observation_space(self) -> spaces.Space:
+        """What ``reset`` and ``step`` return: ``single_observation_space`` batched to ``(num_envs, robots, ...)``.
+
+        Made on first use: its bounds are two arrays as big as the observations.
+        """
+        return batched_observation_space(self.single_observation_space, self.num_envs, self.num_robots)
+
+    @functools.cached_property
+    def action_space(self) -> spaces.MultiDiscrete:
+        """What ``step`` takes: ``MultiDiscrete`` ``(num_envs, robots)`` of 4 actions."""
+        return batched_action_space(self.single_action_space, self.num_envs, self.num_robots)
 
     @property
     def boards(self) -> Boards:
@@ -137,15 +169,22 @@ class VectorWarehouse:
         Views of the live state: they follow every ``reset``, ``step`` and
         ``step_turn`` (after auto-reset, the new episodes').
         """
+        self._check_open("boards")
         return boards_of(self._rules, self._state)
 
-    @property
-    def nbytes_per_env(self) -> int:
-        """Bytes held per warehouse: the state's arrays and every preallocated output."""
-        arrays = list(vars(self._state).values()) + [self._rewards, self._terminations, self._truncations]
-        for item in (self._obs, self._turn_obs, *self._infos.values()):
-            arrays += list(item.values()) if isinstance(item, dict) else [item]
-        return sum(a.nbytes for a in {id(a): a for a in arrays if a is not None}.values()) // self.num_envs
+    def close(self) -> None:
+        """Let go of every array (the outputs already returned stay valid); closing again does nothing.
+
+        Any later ``reset``, ``step``, ``step_turn``, ``episode_summary`` or ``boards`` raises a RuntimeError.
+        """
+        self.closed = True
+        self._state = self._buffers = self._calls = None
+
+    def __enter__(self) -> VectorWarehouse:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
 
     def reset(self, seed: int | None = None):
         """Start a new episode in every warehouse; return ``(observations, infos)``.
@@ -154,6 +193,7 @@ class VectorWarehouse:
         reset uses ``vector_env``'s seed and later ones go on with the
         warehouses' generators.
         """
+        self._check_open("reset()")
         seed = _checked_seed(seed)
         if seed is None and self._rngs is None:
             seed = self._seed if self._seed is not None else int(np.random.SeedSequence().entropy)
@@ -163,16 +203,18 @@ class VectorWarehouse:
             self._rngs = []
         batch.reset(self._rules, self._state, self._all, self._rngs)
         self._started = True
-        self._infos["episode_end"][:] = False
-        self._infos["active"][:] = True
+        out = self._buffers
+        out.infos["episode_end"][:] = False
+        out.infos["active"][:] = True
         self._calls.refresh(self._all)
-        return self._obs, self._infos
+        return self._returned(out.observations, out.infos)
 
     def step(self, actions: np.ndarray):
         """One cycle in every warehouse (the parallel env's ``step``); see the class docstring."""
         actions = self._checked(actions, (self.num_envs, self.num_robots), "step")
         self._failed(self._calls.play(actions, False, self._rngs), actions, "step")
-        return self._obs, self._rewards, self._terminations, self._truncations, self._infos
+        out = self._buffers
+        return self._returned(out.observations, out.rewards, out.terminations, out.truncations, out.infos)
 
     def step_turn(self, actions: np.ndarray):
         """One move per warehouse by the robot whose turn it is (the AEC env's ``step``).
@@ -187,10 +229,12 @@ class VectorWarehouse:
         """
         actions = self._checked(actions, (self.num_envs,), "step_turn")
         self._failed(self._calls.play(actions, True, self._rngs), actions, "step_turn")
-        return self._turn_obs, self._rewards, self._terminations, self._truncations, self._infos
+        out = self._buffers
+        return self._returned(out.turn_observations, out.rewards, out.terminations, out.truncations, out.infos)
 
     def episode_summary(self, k: int) -> dict:
         """Warehouse ``k``'s current episode as the envs' ``episode_summary()`` gives it."""
+        self._check_open("episode_summary()")
         if not self._started:
             raise RuntimeError("call reset() before episode_summary()")
         if not 0 <= k < self.num_envs:
@@ -208,6 +252,7 @@ class VectorWarehouse:
 
     def _checked(self, actions, shape: tuple[int, ...], method: str) -> np.ndarray:
         """``actions`` as an int array of ``shape``, or a clear error (nothing changed yet; the values: :meth:`_failed`)."""
+        self._check_open(f"{method}()")
         if not self._started:
             raise RuntimeError(f"call reset() before {method}()")
         actions = np.asarray(actions)
@@ -216,6 +261,19 @@ class VectorWarehouse:
         if actions.shape != shape:
             raise ValueError(f"{method} takes actions of shape {shape} (num_envs{', robots' if len(shape) == 2 else ''}), got {actions.shape}")
         return actions
+
+    def _returned(self, *outputs) -> tuple:
+        """``outputs`` (the infos last) as a call returns them: copies with ``copy=True``, else the buffers."""
+        if not self.copy:
+            return outputs
+        *arrays, infos = outputs
+        return (*map(copied, arrays), copied_infos(infos))
+
+    def _check_open(self, what: str) -> None:
+        """A RuntimeError naming ``what`` (the call or attribute used) after :meth:`close`."""
+        if self.closed:
+            raise RuntimeError(f"{what} on a closed vector_env: close() let go of its arrays; make a new one "
+                               "with warehouse_env.vector_env(...)")
 
     @staticmethod
     def _failed(code: int, actions: np.ndarray, method: str) -> None:
@@ -234,6 +292,6 @@ def _checked_seed(seed):
 
 
 def vector_env(config: WarehouseConfig | None = None, *, num_envs: int, seed: int | None = None,
-               backend: Literal["numba", "numpy"] | None = None, **fields) -> VectorWarehouse:
+               backend: Literal["numba", "numpy"] | None = None, copy: bool = True, **fields) -> VectorWarehouse:
     """A batch simulator of ``num_envs`` warehouses (fields as for :func:`warehouse_env.env`); see :class:`VectorWarehouse`."""
-    return VectorWarehouse(config, num_envs=num_envs, seed=seed, backend=backend, fields=fields)
+    return VectorWarehouse(config, num_envs=num_envs, seed=seed, backend=backend, copy=copy, fields=fields)

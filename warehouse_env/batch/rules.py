@@ -120,20 +120,25 @@ class State:
 
 def new_state(rules: Rules, num_envs: int) -> State:
     """A state of ``num_envs`` warehouses on the config's map, before any :func:`reset`."""
-    k, n, cells = num_envs, rules.n_robots, rules.padded_cells
+    state = empty_state(rules, num_envs)
     config = rules.config
-    state = State(
+    _load_map(rules, state, np.arange(num_envs), config.obstacle_mask(), config.spawns, config.goals)
+    return state
+
+
+def empty_state(rules: Rules, num_envs: int) -> State:
+    """The arrays of a :class:`State` of ``num_envs`` warehouses with no map loaded yet (:func:`new_state` loads it)."""
+    k, n, cells = num_envs, rules.n_robots, rules.padded_cells
+    return State(
         walls=np.empty((k, cells), dtype=bool), spawns=np.empty((k, n), dtype=np.intp),
         goals=np.empty((k, n), dtype=np.intp),
-        distances=np.empty((k, n, cells), dtype=np.int32) if config.reward_closer else None,
+        distances=np.empty((k, n, cells), dtype=np.int32) if rules.config.reward_closer else None,
         grid=np.empty((k, cells), dtype=np.int8), positions=np.empty((k, n), dtype=np.intp),
         done=np.zeros((k, n), dtype=bool), acting=np.zeros((k, n), dtype=bool),
         moves=np.zeros((k, n), dtype=np.int64), collisions=np.zeros((k, n), dtype=np.int64),
         returns=np.zeros((k, n)), delivered_cycle=np.zeros((k, n), dtype=np.int64),
         cycle=np.zeros(k, dtype=np.int64), turn=np.zeros(k, dtype=np.int64), arrived=np.zeros(k, dtype=bool),
     )
-    _load_map(rules, state, np.arange(k), config.obstacle_mask(), config.spawns, config.goals)
-    return state
 
 
 def padded_cell(rules: Rules, row, col):
