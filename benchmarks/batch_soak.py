@@ -37,7 +37,8 @@ def main() -> int:
     parser.add_argument("--num-envs", type=int, default=1024)
     parser.add_argument("--max-growth-mb", type=float, default=4.0)
     args = parser.parse_args()
-    vec = warehouse_env.vector_env(paper_case(5, random_maps=0.1, max_cycles=100), num_envs=args.num_envs, seed=0)
+    vec = warehouse_env.vector_env(paper_case(5, random_maps=0.1, max_cycles=100), num_envs=args.num_envs, seed=0,
+                                   copy=False)  # the simulator's own memory, without the copies it can return
     vec.reset()
     rng = np.random.default_rng(0)
     state = vec._state

@@ -92,8 +92,8 @@ class SharedPolicyVecEnv(VecEnv):
         feature_space(config.rows, config.cols, distances)  # a clear error for bad distances, before building
         config = dataclasses.replace(config, observation="channels", fixed_agents=False, flatten=False,
                                      mask_in_observation=False, action_mask=False, render_mode=None)
-        self.vector = warehouse_env.vector_env(config, num_envs=n_envs, backend=backend)
-        """The batch simulator behind the slots."""
+        self.vector = warehouse_env.vector_env(config, num_envs=n_envs, backend=backend, copy=False)
+        """The batch simulator behind the slots (``copy=False``: ``step_wait`` copies what it keeps)."""
         self.config, self.distances, self.potential, self.gamma = config, distances, potential, float(gamma)
         self.masks = masks
         self.possible_agents = list(config.agents)
@@ -231,7 +231,8 @@ class SharedPolicyVecEnv(VecEnv):
         return out.reshape(self.num_envs, 4)
 
     def close(self) -> None:
-        """Nothing to release: the simulator holds only arrays."""
+        """Close the simulator (it lets go of its arrays)."""
+        self.vector.close()
 
     def _slots(self, indices) -> range | list:
         if indices is None:
