@@ -49,9 +49,18 @@ observations (the memory's write speed at that size), and ``obs share``, the
 part of the step's time that writing the observations at that speed would take.
 ``--skip-peers`` leaves the peers out (no virtual environments, no network);
 ``--mode`` gives the ``vector`` figures another observation mode (``channels``, ``local``).
+The ``vector`` figures use ``vector_env(..., copy=False)`` (the buffers
+themselves, no copies), the simulator's raw speed.
+
+``--copy-cost`` measures only what ``copy=True`` (the default: every returned
+array copied) costs against ``copy=False``, at K = 1024 on 10x10x4 with the
+report's observation and with ``"channels"``, each backend (``COPY_COST``):
+both settings in turn, ``--rounds`` times each (best of each), their ratio,
+and the bytes a call returns (``copy=True`` copies them all but the rows of
+the ``final_*`` infos that are not valid, which it returns zeroed).
 
 Run: ``python benchmarks/batch_throughput.py [--seconds S] [--quick] [--max-gb G] [--skip-peers]
-[--peer-max-k K] [--mode M]``.
+[--peer-max-k K] [--mode M] [--copy-cost [--rounds R]]``.
 """
 
 from __future__ import annotations
@@ -97,6 +106,8 @@ shelf_rows + 2) x (3 * shelf_columns + 1)``) of 10x10, 32x34 and 65x64 (the rwar
 PEER_SEED = 0
 GOAL = ("10x10x4", 1024, 250.0)
 """The goal: at K = 1024 on 10x10x4, ``vector`` at least 250x POGEMA native."""
+COPY_COST = ("10x10x4", 1024, ("paper", "channels"))
+"""Where ``--copy-cost`` measures ``copy=True`` against ``copy=False``: size, K, observation modes."""
 START = """
 import time
 import numpy as np
@@ -273,14 +284,14 @@ def measure_all(sizes: list[str], batches: tuple[int, ...], seconds: float, max_
         print(f"{size:>9} {'AEC':>5} {'':>10} {'':>10} {aec:>14,.0f}  (the 1.0x of this size)")
         pogema = pogema_rate(workers, size, seconds) if workers else None
         for num_envs in batches:
-            vecs = [warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=b, observation=mode)
-                    for b in BACKENDS]
+            vecs = [warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=b, observation=mode,
+                                             copy=False) for b in BACKENDS]
             vec = vecs[0]
             need = vec.nbytes_per_env * num_envs / 1e9
             if need > max_gb:
                 print(f"{size:>9} {num_envs:>5} {vec.nbytes_per_env:>10,} skipped: needs {need:.1f} GB > --max-gb")
                 continue
-            obs_bytes = vec._obs.nbytes // (num_envs * config.n_robots)
+            obs_bytes = int(np.prod(vec.observation_shape)) * vec.observation_dtype.itemsize
             rates = [core_rate(config, num_envs, seconds, b) for b in BACKENDS]
             rates += [vector_rate(v, seconds) for v in vecs]
             cells = "".join(f" {rate:>11,.0f} {rate / aec:>6.2f}x" for rate in rates)
@@ -294,6 +305,32 @@ def measure_all(sizes: list[str], batches: tuple[int, ...], seconds: float, max_
     return rows
 
 
+def returned_bytes(vec) -> int:
+    """Bytes that one ``step`` of ``vec`` returns: observations, rewards, flags and infos."""
+    result = vec.step(np.zeros((vec.num_envs, vec.num_robots), dtype=np.int64))
+    return sum(a.nbytes for item in result for a in (item.values() if isinstance(item, dict) else [item]))
+
+
+def copy_cost_table(seconds: float, rounds: int) -> list[str]:
+    """``vector`` with ``copy=False`` and with ``copy=True`` at ``COPY_COST``, measured in turn ``rounds`` times
+    (the best of each); their ratio and the bytes a call returns."""
+    size, num_envs, modes = COPY_COST
+    config = SIZES[size]()
+    lines = [f"copy cost: vector_env(...).step at K = {num_envs} on {size}, robot-steps per CPU second "
+             f"(best of {rounds}, the two settings in turn)",
+             f"{'mode':>9} {'backend':>7} {'copy=False':>12} {'copy=True':>12} {'True/False':>10} {'returned KB/call':>16}"]
+    for mode in modes:
+        for backend in BACKENDS:
+            vecs = {copy: warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=backend,
+                                                   observation=mode, copy=copy) for copy in (False, True)}
+            best = dict.fromkeys(vecs, 0.0)
+            for _ in range(rounds):
+                for copy, vec in vecs.items():
+                    best[copy] = max(best[copy], vector_rate(vec, seconds))
+            lines.append(f"{mode:>9} {backend:>7} {best[False]:>12,.0f} {best[True]:>12,.0f} "
+                         f"{best[True] / best[False]:>9.2f}x {returned_bytes(vecs[True]) / 1e3:>16,.0f}")
+    return lines
+
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -305,10 +342,17 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--peer-max-k", type=int, default=1024, help="measure jumanji up to this K (default 1024)")
     parser.add_argument("--mode", choices=("paper", "channels", "local"), default="paper",
                         help="observation mode of the vector figures (default paper, the report's)")
+    parser.add_argument("--copy-cost", action="store_true", help="only the cost of copy=True against copy=False "
+                        "at K = 1024 on 10x10x4 (paper and channels observations)")
+    parser.add_argument("--rounds", type=int, default=3, help="--copy-cost: measurements of each setting, in "
+                        "turn (default 3, the best counts)")
     args = parser.parse_args(argv)
     seconds = args.seconds if args.seconds is not None else 0.3 if args.quick else 1.0
-    if seconds <= 0 or args.max_gb <= 0 or args.peer_max_k < 1:
-        parser.error("--seconds and --max-gb must be > 0 and --peer-max-k >= 1")
+    if seconds <= 0 or args.max_gb <= 0 or args.peer_max_k < 1 or args.rounds < 1:
+        parser.error("--seconds and --max-gb must be > 0, --peer-max-k and --rounds >= 1")
+    if args.copy_cost:
+        print("\n".join(copy_cost_table(seconds, args.rounds)))
+        return
     sizes = ["10x10x4"] if args.quick else list(SIZES)
     batches = BATCHES[:3] if args.quick else BATCHES
     with peer_workers(args.skip_peers) as workers:

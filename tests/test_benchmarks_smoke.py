@@ -107,7 +107,7 @@ def test_batch_throughput_mode_sets_the_vector_observation(batch_bench, monkeypa
     monkeypatch.setattr(batch_bench, "SIZES", {"10x10x4": batch_bench.SIZES["10x10x4"]})
     batch_bench.main(["--seconds", "0.02", "--skip-peers", "--mode", mode])
     row = next(line.split() for line in capsys.readouterr().out.splitlines() if line.split()[:2] == ["10x10x4", "2"])
-    obs = warehouse_env.vector_env(batch_bench.SIZES["10x10x4"](), num_envs=1, observation=mode)._obs
+    obs = warehouse_env.vector_env(batch_bench.SIZES["10x10x4"](), num_envs=1, observation=mode).reset()[0]
     assert int(row[3].replace(",", "")) == obs.nbytes // 4  # obs B/step: one robot's observation in that mode
 
 
