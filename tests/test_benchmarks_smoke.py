@@ -111,6 +111,24 @@ def test_batch_throughput_mode_sets_the_vector_observation(batch_bench, monkeypa
     assert int(row[3].replace(",", "")) == obs.nbytes // 4  # obs B/step: one robot's observation in that mode
 
 
+def test_batch_throughput_copy_cost_measures_both_settings_side_by_side(batch_bench, monkeypatch, capsys):
+    def full_run():
+        raise AssertionError("--copy-cost ran the full benchmark")
+
+    monkeypatch.setattr(batch_bench, "start_up", full_run)
+    monkeypatch.setattr(batch_bench, "COPY_COST", ("10x10x4", 2, ("paper", "channels")))
+    batch_bench.main(["--copy-cost", "--seconds", "0.02", "--rounds", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("copy cost: vector_env(...).step at K = 2 on 10x10x4")
+    rows = [line.split() for line in lines[2:]]
+    assert [row[:2] for row in rows] == [[mode, b] for mode in ("paper", "channels") for b in batch_bench.BACKENDS]
+    for row in rows:
+        without, with_copy = (float(cell.replace(",", "")) for cell in row[2:4])
+        assert row[4].endswith("x") and float(row[4][:-1]) == pytest.approx(with_copy / without, abs=0.006)
+    kilobytes = {row[0]: int(row[5].replace(",", "")) for row in rows}
+    assert kilobytes["channels"] > kilobytes["paper"] > 0  # four float32 planes against one int8 grid
+
+
 def test_batch_throughput_ratios_and_goal_follow_the_rates(batch_bench):
     jumanji = {"rate": 1e5, "compile_seconds": 9.5}
     rows = [{"size": "10x10x4", "num_envs": 1024, "vector": 2e7, "obs_bytes": 100, "fill": 8.0,
