@@ -1,7 +1,9 @@
 """The batch simulator: K warehouses stepped together, a cycle or a turn per call.
 
 :func:`vector_env` is the public entry point; :class:`VectorWarehouse` drives
-the batch core (:mod:`warehouse_env.batch`), so its rules are the envs'.
+the batch core (:mod:`warehouse_env.batch`), so its rules are the envs'. Its
+spaces are made in :mod:`warehouse_env.vector_spaces`; its outputs, their
+copies and the size limit in :mod:`warehouse_env.vector_buffers`.
 """
 
 from __future__ import annotations
