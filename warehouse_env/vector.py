@@ -16,11 +16,12 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 
 from warehouse_env import batch
-from warehouse_env.adapter import WarehouseAdapter, make_config
+from warehouse_env.adapter import WarehouseAdapter
 from warehouse_env.batch.features import Boards, boards_of
 from warehouse_env.batch.numpy_calls import NumpyCalls
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import N_ACTIONS
+from warehouse_env.env import make_config
 from warehouse_env.vector_buffers import checked_nbytes_per_env, copied, copied_infos, new_buffers
 from warehouse_env.vector_spaces import batched_action_space, batched_observation_space, robot_spaces
 
