@@ -107,8 +107,26 @@ def test_batch_throughput_mode_sets_the_vector_observation(batch_bench, monkeypa
     monkeypatch.setattr(batch_bench, "SIZES", {"10x10x4": batch_bench.SIZES["10x10x4"]})
     batch_bench.main(["--seconds", "0.02", "--skip-peers", "--mode", mode])
     row = next(line.split() for line in capsys.readouterr().out.splitlines() if line.split()[:2] == ["10x10x4", "2"])
-    obs = warehouse_env.vector_env(batch_bench.SIZES["10x10x4"](), num_envs=1, observation=mode)._obs
+    obs = warehouse_env.vector_env(batch_bench.SIZES["10x10x4"](), num_envs=1, observation=mode).reset()[0]
     assert int(row[3].replace(",", "")) == obs.nbytes // 4  # obs B/step: one robot's observation in that mode
+
+
+def test_batch_throughput_copy_cost_measures_both_settings_side_by_side(batch_bench, monkeypatch, capsys):
+    def full_run():
+        raise AssertionError("--copy-cost ran the full benchmark")
+
+    monkeypatch.setattr(batch_bench, "start_up", full_run)
+    monkeypatch.setattr(batch_bench, "COPY_COST", ("10x10x4", 2, ("paper", "channels")))
+    batch_bench.main(["--copy-cost", "--seconds", "0.02", "--rounds", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("copy cost: vector_env(...).step at K = 2 on 10x10x4")
+    rows = [line.split() for line in lines[2:]]
+    assert [row[:2] for row in rows] == [[mode, b] for mode in ("paper", "channels") for b in batch_bench.BACKENDS]
+    for row in rows:
+        without, with_copy = (float(cell.replace(",", "")) for cell in row[2:4])
+        assert row[4].endswith("x") and float(row[4][:-1]) == pytest.approx(with_copy / without, abs=0.006)
+    kilobytes = {row[0]: int(row[5].replace(",", "")) for row in rows}
+    assert kilobytes["channels"] > kilobytes["paper"] > 0  # four float32 planes against one int8 grid
 
 
 def test_batch_throughput_ratios_and_goal_follow_the_rates(batch_bench):
