@@ -275,10 +275,11 @@ def test_use_before_reset(call):
         getattr(env, call)(*args)
 
 
-def test_parallel_step_before_reset():
+@pytest.mark.parametrize("actions", [{"robot_0": 0}, {}], ids=["actions", "empty"])
+def test_parallel_step_before_reset(actions):
     env = warehouse_env.parallel_env(paper_case(1))
     with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
-        env.step({"robot_0": 0})
+        env.step(actions)
 
 
 def test_aec_step_after_the_episode():

@@ -128,16 +128,20 @@ def test_aec_step_and_last_after_the_episode(factory, ending):
 
 @pytest.mark.parametrize("ending", ENDINGS.values(), ids=ENDINGS)
 def test_parallel_step_after_the_episode(ending):
+    """A step with actions is refused; an empty one (SuperSuit's black_death sends it) returns empty dicts."""
     env = warehouse_env.parallel_env(ending)
     env.reset(seed=0)
     _finish_parallel(env)
     state = env.state().copy()
-    summary = env.episode_summary()
-    for actions in ({}, dict.fromkeys(ending.agents, 0)):
+    summary, cycle = env.episode_summary(), env.cycle
+    for actions in (dict.fromkeys(ending.agents, 0), {"robot_0": 0}, {"robot_9": 0}, None, []):
         with pytest.raises(RuntimeError, match=EPISODE_OVER):
             env.step(actions)
+    for _ in range(2):
+        assert env.step({}) == ({}, {}, {}, {}, {})
+    assert env.agents == [] and env.cycle == cycle
     np.testing.assert_array_equal(env.state(), state)
-    assert env.episode_summary() == summary, "the refused step changed nothing"
+    assert env.episode_summary() == summary, "neither the refused steps nor the empty ones changed anything"
     observations, _ = env.reset(seed=0)
     assert env.agents == ending.agents and set(observations) == set(ending.agents)
 

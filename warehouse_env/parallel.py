@@ -36,10 +36,14 @@ class WarehouseParallelEnv(WarehouseAdapter, ParallelEnv):
     def step(self, actions: dict):
         """One cycle: every live robot's action in turn order; return the five dicts of PettingZoo.
 
-        Once ``agents`` is empty the episode is over: call ``reset()`` before stepping again.
+        Once ``agents`` is empty the episode is over: call ``reset()`` before stepping again. A step
+        with no actions then (``step({})``, what wrappers such as SuperSuit's ``black_death`` send
+        after the last step) returns five empty dicts and changes nothing; one with actions raises.
         """
         agents = self.agents
         if not agents:
+            if self._started and isinstance(actions, dict) and not actions:
+                return {}, {}, {}, {}, {}
             raise RuntimeError(EPISODE_OVER if self._started else "call reset() before step()")
         if not isinstance(actions, dict):
             raise TypeError(f"actions must be a dict {{agent: int}}, got {type(actions).__name__}")
