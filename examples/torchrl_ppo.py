@@ -49,7 +49,6 @@ loss.set_keys(
     reward=(GROUP, "reward"), action=(GROUP, "action"), value=(GROUP, "state_value"),
     done=(GROUP, "done"), terminated=(GROUP, "terminated"),
 )
-loss.loss_mask_key = (GROUP, "mask")  # robots whose episode has ended do not train
 loss.make_value_estimator(ValueEstimators.GAE, gamma=0.99, lmbda=0.95)
 optimizer = torch.optim.Adam(loss.parameters(), lr=3e-4)
 
@@ -69,8 +68,7 @@ for iteration, data in enumerate(collector):
             optimizer.step()
             optimizer.zero_grad()
     collector.update_policy_weights_()
-    # A robot's episode return, taken at the step where that robot's episode ends.
-    ended = data["next", GROUP, "done"] & data[GROUP, "mask"].unsqueeze(-1)
-    returns = data["next", GROUP, "episode_reward"][ended]
+    # Each robot's episode return, at the episode's last step (make_env's fixed_agents: every robot ends there).
+    returns = data["next", GROUP, "episode_reward"][data["next", GROUP, "done"]]
     print(f"iteration {iteration + 1}: {returns.numel()} robot episodes, mean return {returns.mean():.2f}")
 collector.shutdown()

@@ -84,9 +84,10 @@ def test_task_defaults_and_checks():
 
 @pytest.mark.skipif(tuple(map(int, torchrl.__version__.split(".")[:2])) >= (0, 13), reason="fixed in torchrl 0.13")
 def test_make_env_refuses_robots_leaving_with_a_mask_on_old_torchrl():
-    with pytest.raises(ValueError, match="pass fixed_agents=True"):
-        make_env(WarehouseConfig(**SMALL))
-    make_env(WarehouseConfig(**SMALL), action_mask=False).rollout(30, break_when_any_done=False)
+    with pytest.raises(ValueError, match=r"leave fixed_agents=True \(make_env's default"):
+        make_env(WarehouseConfig(**SMALL), fixed_agents=False)
+    make_env(WarehouseConfig(**SMALL), fixed_agents=False, action_mask=False).rollout(30, break_when_any_done=False)
+    assert make_env(WarehouseConfig(**SMALL)).rollout(30, break_when_any_done=False)["robots", "mask"].all()
 
 
 def test_env_specs_as_benchmarl_reads_them():

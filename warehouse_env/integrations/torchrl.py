@@ -10,14 +10,22 @@ declared done, and reset, when the *first* robot delivers; a robot that leaves
 steps the selected robot with a sampled action even once that robot is
 terminated, where PettingZoo's protocol requires None.
 
+Both default to ``fixed_agents=True``: a robot that has delivered stays as a
+no-op (reward 0, action ignored) and every robot's done is set in the
+episode's last step only. TorchRL's collector ends a trajectory at any done
+key, so it then gives one trajectory id per episode. With
+``fixed_agents=False`` a robot leaves when it ends (``mask`` False) and reads
+done from then on, so each step after that starts a new trajectory id.
+
 What TorchRL sees, one group ``"robots"`` of all robots (batch dim n_robots):
 
 * ``("robots", "observation")``: the env's observation (``flatten=True`` for
   MLP policies such as ``MultiAgentMLP``);
 * ``("robots", "action_mask")``: bool ``(n_robots, 4)``, the moves not
   blocked by walls or obstacles; the categorical action spec carries it too;
-* ``("robots", "mask")``: False for robots whose episode has ended; from then
-  on they read zeros (set ``loss.loss_mask_key = ("robots", "mask")``);
+* ``("robots", "mask")``: all True while the episode runs; with
+  ``fixed_agents=False``, False for robots whose episode has ended, which
+  from then on read zeros (set ``loss.loss_mask_key = ("robots", "mask")``);
 * ``("robots", "done" | "terminated" | "truncated")`` per robot, and the root
   ``"done"`` once every robot is done (all delivered, or ``max_cycles``);
 * ``("robots", "info", key)``: the env's infos (position, moves, ...;
@@ -42,28 +50,33 @@ from warehouse_env.config import WarehouseConfig
 
 GROUP = "robots"
 """The name of the one agent group (all robots, in turn order)."""
+DEFAULTS = {"action_mask": True, "fixed_agents": True}
+"""The env fields that :func:`make_env` and :func:`batch_env` set unless given (over the config's)."""
 
 
 def make_env(config: WarehouseConfig | None = None, *, seed: int | None = None, device=None, **fields):
     """A ``torchrl.envs.PettingZooWrapper`` over ``warehouse_env.parallel_env(config, **fields)``.
 
     ``config`` and ``fields`` are those of ``warehouse_env.parallel_env``;
-    ``action_mask`` defaults to True here (pass ``action_mask=False`` to drop
-    ``("robots", "action_mask")``). ``seed`` seeds the first reset, ``device``
-    is TorchRL's. Wrap it in ``SerialEnv`` / ``ParallelEnv`` for several copies.
+    two default to True here, over the config's: ``action_mask`` (pass
+    ``action_mask=False`` to drop ``("robots", "action_mask")``) and
+    ``fixed_agents`` (one trajectory id per episode; ``fixed_agents=False``:
+    robots leave when they end, module docstring). ``seed`` seeds the first
+    reset, ``device`` is TorchRL's. Wrap it in ``SerialEnv`` / ``ParallelEnv``
+    for several copies.
     """
     import torchrl
     from torchrl.envs import PettingZooWrapper
 
     from warehouse_env import parallel_env
 
-    env = parallel_env(config, **{"action_mask": True, **fields})
+    env = parallel_env(config, **{**DEFAULTS, **fields})
     masked = env.config.action_mask or env.config.mask_in_observation
     if masked and not env.config.fixed_agents and _version(torchrl.__version__) < (0, 13):
         raise ValueError(
             f"torchrl {torchrl.__version__} fails (KeyError) on the action mask of a robot that has left "
-            "(fixed in torchrl 0.13): upgrade torchrl, or pass fixed_agents=True (finished robots stay as "
-            "no-ops), or drop the mask (action_mask=False, mask_in_observation=False)"
+            "(fixed in torchrl 0.13): upgrade torchrl, or leave fixed_agents=True (make_env's default: "
+            "finished robots stay as no-ops), or drop the mask (action_mask=False, mask_in_observation=False)"
         )
     with warnings.catch_warnings():
         # A notice, on every construction, that TorchRL's own tests use another PettingZoo, and
@@ -86,15 +99,16 @@ def batch_env(config: WarehouseConfig | None = None, *, num_envs: int, seed: int
     """A TorchRL ``EnvBase`` of ``batch_size=[num_envs]`` over ``warehouse_env.vector_env(config, **fields)``.
 
     One agent group ``"robots"`` (module docstring), one cycle per ``step``:
-    ``("robots", "action")`` int64 ``(num_envs, robots)``. ``action_mask``
-    defaults to True here, as for :func:`make_env`; the categorical action
-    spec follows it, so ``rand_action`` draws free moves. ``seed`` seeds
-    warehouse k with ``seed + k`` at the first reset (``set_seed`` at the
-    next one); ``backend`` is ``vector_env``'s; ``device`` is TorchRL's.
+    ``("robots", "action")`` int64 ``(num_envs, robots)``. ``action_mask`` and
+    ``fixed_agents`` default to True here, as for :func:`make_env`; the
+    categorical action spec follows the mask, so ``rand_action`` draws free
+    moves. ``seed`` seeds warehouse k with ``seed + k`` at the first reset
+    (``set_seed`` at the next one); ``backend`` is ``vector_env``'s;
+    ``device`` is TorchRL's.
     """
     from warehouse_env import vector_env
 
-    vector = vector_env(config, num_envs=num_envs, seed=seed, backend=backend, **{"action_mask": True, **fields})
+    vector = vector_env(config, num_envs=num_envs, seed=seed, backend=backend, **{**DEFAULTS, **fields})
     if vector.config.mask_in_observation:
         raise ValueError("batch_env gives the action mask as ('robots', 'action_mask'): leave mask_in_observation off")
     return _batch_env_class()(vector, device=device)
