@@ -108,13 +108,9 @@ def batch_env(config: WarehouseConfig | None = None, *, num_envs: int, seed: int
     """
     from warehouse_env import vector_env
 
-<<<<<<< HEAD
     # copy=False: the env keeps copies of what it needs and hands TorchRL tensors made from the arrays.
     vector = vector_env(config, num_envs=num_envs, seed=seed, backend=backend, copy=False,
-                        **{"action_mask": True, **fields})
-=======
-    vector = vector_env(config, num_envs=num_envs, seed=seed, backend=backend, **{**DEFAULTS, **fields})
->>>>>>> wrapper-conventions
+                        **{**DEFAULTS, **fields})
     if vector.config.mask_in_observation:
         raise ValueError("batch_env gives the action mask as ('robots', 'action_mask'): leave mask_in_observation off")
     return _batch_env_class()(vector, device=device)
