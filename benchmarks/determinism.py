@@ -6,8 +6,10 @@ MKL's conditional numerical reproducibility alone (``MKL_CBWR=COMPATIBLE``),
 torch's kernels without vector extensions alone
 (``ATEN_CPU_CAPABILITY=default``), and both together, the ``portable`` mode
 (``WAREHOUSE_RL_DETERMINISM=portable``). The table gives the median training
-time (imports and set-up not counted), its ratio to ``fast`` measured in the
-same run, and whether the trained parameters differ from ``fast``'s.
+time per 1000 robot steps (imports and set-up not counted: runs of another
+setting take other trajectories, so their episodes differ in length), its
+ratio to ``fast`` measured in the same run, and whether the trained
+parameters differ from ``fast``'s.
 Measurements alternate between the settings, so that a shared machine's load
 falls on all of them.
 
@@ -64,11 +66,12 @@ def train(workload: str, scale: float) -> dict:
         start = time.perf_counter()
         learner.learn(max(1, round(episodes * scale)), progress=False)
         seconds = time.perf_counter() - start
+        steps = int(learner.steps.sum())
         if algo == "dqn":
             arrays = [learner.nets.state_dict()["params"].numpy()]
         else:
             arrays = [row for table in learner.tables for row in table.values()]
-        return {"seconds": seconds, "digest": _digest(arrays)}
+        return {"seconds": seconds, "steps": steps, "digest": _digest(arrays)}
     from warehouse_rl.shared import SharedPPOConfig, SharedPPOLearner
 
     learner = SharedPPOLearner(warehouse_env.paper_case(5), SharedPPOConfig(n_envs=8, n_steps=64, batch_size=256),
@@ -76,7 +79,7 @@ def train(workload: str, scale: float) -> dict:
     start = time.perf_counter()
     learner.learn(timesteps=max(512, round(8192 * scale)), progress=False)
     seconds = time.perf_counter() - start
-    return {"seconds": seconds, "digest": _digest(v.numpy() for v in learner.model.policy.state_dict().values())}
+    return {"seconds": seconds, "steps": learner.timesteps_done, "digest": _digest(v.numpy() for v in learner.model.policy.state_dict().values())}
 
 
 def measure(workload: str, setting: str, scale: float) -> dict:
@@ -120,18 +123,18 @@ def main(argv: list[str] | None = None) -> None:
                 runs[key].append(measure(*key, args.scale))
                 bar.update(1)
     print(f"\nmachine: {determinism.describe()} (the parent process)")
-    print(f"training seconds, median of {args.repeats}; ratio to fast in the same run; bits: the parameters "
-          "against fast's\n")
-    print("| workload | setting | seconds | x fast | bits |")
+    print(f"training ms per 1000 robot steps, median of {args.repeats} (--scale {args.scale:g}); ratio to fast in "
+          "the same run; bits: the parameters against fast's\n")
+    print("| workload | setting | ms / 1000 steps | x fast | bits |")
     print("|---|---|---|---|---|")
     for workload in workloads:
-        fast = statistics.median(r["seconds"] for r in runs[workload, "fast"])
+        fast = statistics.median(1000 * r["seconds"] / r["steps"] for r in runs[workload, "fast"])
         for setting in SETTINGS:
-            seconds = statistics.median(r["seconds"] for r in runs[workload, setting])
+            seconds = statistics.median(1000 * r["seconds"] / r["steps"] for r in runs[workload, setting])
             digests = {r["digest"] for r in runs[workload, setting]}
             same = digests == {r["digest"] for r in runs[workload, "fast"]}
             bits = "vary between runs" if len(digests) > 1 else ("as fast" if same else "differ")
-            print(f"| {WORKLOADS[workload]} | {setting} | {seconds:.2f} | {seconds / fast:.2f} | "
+            print(f"| {WORKLOADS[workload]} | {setting} | {1000 * seconds:.1f} | {seconds / fast:.2f} | "
                   f"{'-' if setting == 'fast' else bits} |")
 
 

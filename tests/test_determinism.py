@@ -124,3 +124,14 @@ def test_the_determinism_page_runs(tmp_path):
                           env={**base, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"})
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip().endswith("the same bits")
+
+
+def test_the_cost_benchmark_runs_each_setting_and_reads_the_bits(load_benchmark, capsys):
+    bench = load_benchmark("determinism")
+    bench.main(["--repeats", "1", "--scale", "0.02", "--workloads", "q-case2"])
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| tabular Q-learning")]
+    assert [row.split(" | ")[1] for row in rows] == list(bench.SETTINGS)
+    assert all(row.endswith("| as fast |") for row in rows[1:]), rows  # numpy's exact arithmetic: the same bits
+    with pytest.raises(SystemExit):
+        bench.main(["--workloads", "sat-solver"])
