@@ -118,7 +118,7 @@ def test_the_determinism_page_runs(tmp_path):
         done = python(code)
         assert done.returncode == 0, done.stderr
         assert "determinism portable" in done.stdout
-    (shell,) = re.findall(r"^```bash\n(.*?)^```$", page, re.S | re.M)
+    (shell,) = [block for block in re.findall(r"^```bash\n(.*?)^```$", page, re.S | re.M) if "cmp runs/" in block]
     base = {k: v for k, v in os.environ.items() if k not in ("MKL_CBWR", "ATEN_CPU_CAPABILITY")}
     done = subprocess.run(["bash", "-euc", shell], cwd=tmp_path, capture_output=True, text=True, check=False,
                           env={**base, "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"})

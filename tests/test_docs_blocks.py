@@ -16,6 +16,7 @@ RUN_ELSEWHERE = {
     "docs/planning.md": "tests/test_planning.py",
     "docs/trainers.md": "tests/test_trainers.py",
     "docs/vector_env.md": "tests/test_vector_env.py",
+    "docs/determinism.md": "tests/test_determinism.py",
 }
 """Pages whose blocks another test runs (beside its own checks of their output)."""
 RUN_HERE = {"docs/benchmarks.md": None, "docs/shared_policy.md": "stable_baselines3"}
