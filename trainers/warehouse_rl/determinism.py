@@ -145,7 +145,7 @@ def _mkl_branch(torch) -> str | None:
 
 
 def cpu_model() -> str:
-    """The CPU's model name (``/proc/cpuinfo`` on Linux, else what the platform module says)."""
+    """The CPU's model name (from Linux's /proc/cpuinfo, else what the platform module says)."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
