@@ -1,4 +1,5 @@
-"""A plan and what the env says it achieves: :class:`Plan`, and :func:`replay` through the AEC env."""
+"""A plan and what the env says it achieves: :class:`Plan`, :func:`replay` through the AEC env, and
+:func:`play_lifelong`, the lifelong planner's episode through the parallel env."""
 
 from __future__ import annotations
 
@@ -7,6 +8,9 @@ import math
 from dataclasses import dataclass
 
 from warehouse_env.aec import WarehouseEnv
+from warehouse_env.config import WarehouseConfig
+from warehouse_env.parallel import WarehouseParallelEnv
+from warehouse_env.planning.lifelong import LifelongPlanner, first_priorities
 
 KINDS = ("optimal", "budget-exhausted", "feasible", "bound")
 """The labels a :class:`Plan` carries (see :attr:`Plan.kind`)."""
@@ -144,3 +148,40 @@ def replayed(config, actions, agents, kind: str, *, bound: float | None, nodes: 
         delivered=metrics["delivered"], collisions=metrics["collisions"],
         bound=total if bound is None else bound,
     )
+
+
+LIFELONG_POLICIES = ("pibt", "greedy")
+"""What :func:`play_lifelong` plays: the lifelong planner, or its naive comparison."""
+
+
+def play_lifelong(config, *, seed: int = 0, policy: str = "pibt") -> dict:
+    """Play one lifelong episode through the parallel env and return its ``episode_summary()``.
+
+    ``policy`` ``"pibt"``: :meth:`LifelongPlanner.plan` every cycle, priorities
+    from :func:`first_priorities`; ``"greedy"``: :meth:`LifelongPlanner.greedy`
+    (never waits, blocked where a robot is in the way). ``config`` needs
+    ``tasks="lifelong"`` and ``wait_action=True``; ``seed`` seeds the env's
+    reset (its map, if ``random_maps``, and its draws of delivery points). The
+    figures, throughput included, are the env's own.
+    """
+    if not isinstance(config, WarehouseConfig):
+        raise TypeError(f"play a WarehouseConfig, got {type(config).__name__}")
+    if config.tasks != "lifelong" or not config.wait_action:
+        raise ValueError(
+            f"play_lifelong needs tasks='lifelong' and wait_action=True (got tasks={config.tasks!r}, "
+            f"wait_action={config.wait_action}): the planner gives robots new delivery points and lets them wait"
+        )
+    if policy not in LIFELONG_POLICIES:
+        raise ValueError(f"unknown policy {policy!r}: choose one of {', '.join(LIFELONG_POLICIES)}")
+    env = WarehouseParallelEnv(dataclasses.replace(config, render_mode=None))
+    env.reset(seed=seed)
+    world, names = env.world, env.possible_agents
+    planner = LifelongPlanner(world.layout.obstacles)
+    priorities = first_priorities(len(names))
+    while env.agents:
+        if policy == "pibt":
+            actions, priorities = planner.plan(world.positions, world.goals, priorities)
+        else:
+            actions = planner.greedy(world.positions, world.goals)
+        env.step(dict(zip(names, actions)))
+    return env.episode_summary()
