@@ -166,3 +166,15 @@ def test_resume_cost_times_the_replay_of_every_training_reset(load_benchmark, mo
     result = bench.measure("q", 4)
     assert replays == [4] and resets == [{"seed": 0}, {}, {}, {}]
     assert result["train"] > 0 and result["ratio"] == result["replay"] / result["train"]
+
+
+# benchmarks/lifelong_throughput.py: --quick prints its table and each line's peak, and draws the figure.
+def test_lifelong_throughput_quick_run(load_benchmark, tmp_path, capsys):
+    figure = tmp_path / "throughput.png"
+    load_benchmark("lifelong_throughput").main(["--quick", "--out", str(figure)])
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line.strip("| ").split(" | ") for line in lines if line.startswith("| 16x16 |")]
+    assert [row[2] for row in rows] == ["4", "8"]
+    assert all(float(row[3]) > float(row[5]) and row[8] == "0" for row in rows)  # beats greedy, never blocked
+    assert any(line.startswith("peak 16x16 density 0.1:") for line in lines)
+    assert figure.stat().st_size > 0

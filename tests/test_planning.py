@@ -381,6 +381,10 @@ def test_docs_example_runs(capsys):
     from pathlib import Path
 
     text = (Path(__file__).resolve().parents[1] / "docs" / "planning.md").read_text()
-    example = re.search(r"```python\n(.*?)```", text, re.S).group(1)
-    exec(compile(example, "docs/planning.md", "exec"), {})
-    assert capsys.readouterr().out.splitlines()[0] == "optimal True 33.2"
+    namespace = {}
+    for example in re.findall(r"```python\n(.*?)```", text, re.S):  # one namespace: later blocks use earlier names
+        exec(compile(example, "docs/planning.md", "exec"), namespace)
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "optimal True 33.2"
+    pibt, greedy, driven = (float(line.split()[0]) for line in out[-3:])
+    assert driven == pibt > greedy and out[-3].split()[1] == "0"

@@ -16,7 +16,8 @@ The package: :mod:`~warehouse_env.planning.search` (exact A* over joint
 states), :mod:`~warehouse_env.planning.prioritised` (prioritised planning),
 :mod:`~warehouse_env.planning.problem` (costs, distances, the heuristic's
 parts), :mod:`~warehouse_env.planning.plan` (:class:`Plan`, :func:`replay`)
-and :mod:`~warehouse_env.planning.planners` (the three functions below).
+and :mod:`~warehouse_env.planning.planners` (the three functions below);
+:mod:`~warehouse_env.planning.lifelong` (the lifelong baseline, last below).
 
 * :func:`optimal_plan`: A* over joint states (robot cells, delivered flags,
   whose turn it is), one robot's move per edge, so the branching factor is 4.
@@ -30,6 +31,14 @@ and :mod:`~warehouse_env.planning.planners` (the three functions below).
 
 Every plan's returns come from :func:`replay`, which runs the plan through the
 env's public AEC API: the planners' claims are checked by the env, not assumed.
+
+For lifelong tasks (``tasks="lifelong"``, ``wait_action=True``), where what
+counts is throughput, :mod:`~warehouse_env.planning.lifelong` has a fast
+decentralised baseline: :class:`LifelongPlanner`, PIBT adapted to the
+sequential moves (none of its moves is blocked), one cycle at a time from the
+robots' cells, delivery points and priorities (:func:`first_priorities`);
+:func:`play_lifelong` plays it through the parallel env and returns the env's
+``episode_summary()``, throughput included.
 
 Search details. Each move's reward comes from ``Layout.outcome``. The search
 minimises a non-negative cost: ``-reward`` for a move or a blocked move, and
