@@ -40,7 +40,7 @@ def test_outcome_changes_nothing_and_is_what_move_applies(finished, pad):
             continue
         i, action = rng.choice(live), rng.randrange(4)
         cells, positions = world.cells.copy(), list(world.positions)
-        predicted = world.layout.outcome(i, world.positions[i], action, world.cells)
+        predicted = world.layout.outcome(i, world.positions[i], action, world.cells, world.goals[i])
         np.testing.assert_array_equal(world.cells, cells)
         assert world.positions == positions
         outcome, reward = world.move(i, action)

@@ -280,7 +280,7 @@ def test_truncation_in_the_parallel_form():
         assert terminations == {"robot_0": False, "robot_1": False}
         assert truncations == dict.fromkeys(terminations, cycle == 2)
     assert env.agents == [] and env.episode_summary()["success"] is False
-    assert all(set(info) == {"position", "delivery_point", "collisions", "moves", "delivered", "return"}
+    assert all(set(info) == {"position", "delivery_point", "collisions", "moves", "delivered", "deliveries", "return"}
                for info in infos.values())
 
 
@@ -348,7 +348,7 @@ b # . . a
 @pytest.mark.parametrize("action_mask", [False, True])
 def test_infos_per_robot(action_mask):
     env = make(NONSQUARE, action_mask=action_mask)
-    keys = {"position", "delivery_point", "collisions", "moves", "delivered", "return"}
+    keys = {"position", "delivery_point", "collisions", "moves", "delivered", "deliveries", "return"}
     if action_mask:
         keys.add("action_mask")
     assert all(set(info) == keys for info in env.infos.values())

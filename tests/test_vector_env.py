@@ -55,6 +55,28 @@ CONFIGS = {
     "paper-flat-64-robots-random-12x16": WarehouseConfig.random(
         12, 16, 64, 0.1, seed=3, flatten=True, action_mask=True, random_maps=0.1, max_cycles=6,
     ),
+    "lifelong-wait-channels-masked-3x4": WarehouseConfig.from_ascii(
+        "A . . .\n. # . a\nB . b .", tasks="lifelong", wait_action=True, observation="channels",
+        mask_in_observation=True, max_cycles=40,
+    ),
+    "lifelong-local-mask-fixed-random-5x6": WarehouseConfig.random(
+        5, 6, 3, 0.2, seed=4, tasks="lifelong", observation="local", view_radius=1, action_mask=True,
+        fixed_agents=True, random_maps=0.2, max_cycles=30,
+    ),
+    "lifelong-wait-tasks-flat-4x4": WarehouseConfig.from_ascii(
+        "A . . b\n. . # .\n. . . .\na . . B", tasks="lifelong", wait_action=True, observation="channels",
+        flatten=True, task_cells=[(0, 0), (0, 3), (3, 0), (3, 3), (2, 1)], max_cycles=35,
+    ),
+    "oneshot-wait-paper-mask": paper_case(3, wait_action=True, action_mask=True, max_cycles=25),
+}
+LONG = {  # lifelong episodes of 2,000 cycles on small maps: hundreds of delivery points drawn in each
+    "lifelong-wait-2000-cycles": WarehouseConfig.from_ascii(
+        "A . .\n. # b\nB a .", tasks="lifelong", wait_action=True, observation="channels", max_cycles=2000,
+    ),
+    "lifelong-random-2000-cycles": WarehouseConfig.random(
+        4, 4, 3, 0.1, seed=6, tasks="lifelong", wait_action=True, observation="local", random_maps=0.1,
+        max_cycles=2000,
+    ),
 }
 
 
@@ -93,6 +115,10 @@ def check_live(vec, infos, k: int, env, step_infos: dict) -> None:
     assert vec.episode_summary(k) == env.episode_summary()
 
 
+DELIVERIES: list[int] = []
+"""The deliveries of every episode the checks below saw end (the long lifelong test reads them)."""
+
+
 def check_final(infos, k: int, env) -> None:
     """Warehouse ``k`` just ended: the final observations and the episode summary."""
     assert infos["episode_end"][k]
@@ -101,11 +127,12 @@ def check_final(infos, k: int, env) -> None:
         final = {"observation": final, "action_mask": infos["final_action_mask"][k]}
     assert_same(final, stacked(env), f"final observations of {k}")
     summary = env.episode_summary()
+    DELIVERIES.append(sum(summary["deliveries"].values()))
     agents = env.possible_agents
     for key, name in (("returns", "return"), ("moves", "moves"), ("collisions", "collisions"),
-                      ("delivered", "delivered")):
+                      ("delivered", "delivered"), ("deliveries", "deliveries")):
         assert infos[f"final_{name}"][k].tolist() == [summary[key][a] for a in agents], key
-    for key in ("success", "cycles", "makespan", "sum_of_costs"):
+    for key in ("success", "cycles", "makespan", "sum_of_costs", "throughput"):
         value = summary[key]
         assert infos[f"final_{key}"][k] == (-1 if value is None else value), key
 
@@ -122,7 +149,7 @@ def play_parallel(config, num_envs: int, seed: int, episodes: int, backend: str 
     rng = np.random.default_rng(seed)
     ended = 0
     while ended < episodes:
-        actions = rng.integers(0, 4, (num_envs, config.n_robots))
+        actions = rng.integers(0, config.n_actions, (num_envs, config.n_robots))
         observations, rewards, terminations, truncations, infos = vec.step(actions)
         for k, env in enumerate(envs):
             agents = list(env.agents)
@@ -152,7 +179,7 @@ def play_turns(config, num_envs: int, seed: int, episodes: int, backend: str | N
     rng = np.random.default_rng(seed)
     ended = 0
     while ended < episodes:
-        actions = rng.integers(0, 4, num_envs)
+        actions = rng.integers(0, config.n_actions, num_envs)
         expected = []
         for k, env in enumerate(envs):
             assert vec._state.turn[k] == env.possible_agents.index(env.agent_selection)
@@ -187,6 +214,18 @@ def test_the_simulator_follows_the_envs(name, play, num_envs, episodes, backend)
     config = CONFIGS[name]
     episodes = max(1, episodes // 13) if config.n_robots > 8 else episodes
     assert play(config, num_envs, seed=11, episodes=episodes, backend=backend) >= episodes
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("name", sorted(LONG))
+@pytest.mark.parametrize(("play", "num_envs"), [(play_parallel, 1), (play_parallel, 37), (play_turns, 1),
+                                                (play_turns, 5)], ids=["step-K1", "step-K37", "step_turn-K1",
+                                                                       "step_turn-K5"])
+def test_long_lifelong_episodes_draw_the_envs_delivery_points(name, play, num_envs, backend):
+    """2,000-cycle lifelong episodes, 50 to hundreds of deliveries each: the same delivery points drawn."""
+    DELIVERIES.clear()
+    assert play(LONG[name], num_envs, seed=11, episodes=num_envs, backend=backend) >= num_envs
+    assert len(DELIVERIES) >= num_envs and min(DELIVERIES) >= 50, DELIVERIES
 
 
 def outputs(result) -> list:
@@ -295,8 +334,8 @@ def test_spaces_are_the_parallel_envs_batched(name):
     vec, env = warehouse_env.vector_env(config, num_envs=3), warehouse_env.parallel_env(config)
     agent = env.possible_agents[-1]
     assert vec.single_observation_space == env.observation_space(agent)
-    assert vec.single_action_space == env.action_space(agent) == spaces.Discrete(4)
-    assert vec.action_space == spaces.MultiDiscrete(np.full((3, config.n_robots), 4))
+    assert vec.single_action_space == env.action_space(agent) == spaces.Discrete(4 + config.wait_action)
+    assert vec.action_space == spaces.MultiDiscrete(np.full((3, config.n_robots), 4 + config.wait_action))
     single, batched = vec.single_observation_space, vec.observation_space
     pairs = [(single[k], batched[k]) for k in single] if isinstance(single, spaces.Dict) else [(single, batched)]
     assert isinstance(batched, type(single)) and pairs

@@ -19,6 +19,7 @@ from gymnasium.utils import seeding
 from warehouse_env import render as rendering
 from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import N_ACTIONS, Warehouse
+from warehouse_env.draws import first_key, next_key
 from warehouse_env.layouts import random_map
 from warehouse_env.observations import FlatEncoder, MaskedEncoder, make_encoder
 
@@ -40,8 +41,14 @@ def make_config(config: WarehouseConfig | None, render_mode: str | None, fields:
 EPISODE_OVER = "the episode is over (env.agents is empty): call reset()"
 
 
-def check_action(agent: str, action, delivered: bool) -> int:
-    """Return ``action`` as an int in 0..3, or raise a clear error (slow path).
+def actions_text(n_actions: int) -> str:
+    """The actions' range and names, for error messages: ``0..3 (0 right, ...)``, ``0..4`` with the wait action."""
+    names = "0 right, 1 left, 2 up, 3 down" + (", 4 wait" if n_actions > N_ACTIONS else "")
+    return f"0..{n_actions - 1} ({names})"
+
+
+def check_action(agent: str, action, delivered: bool, n_actions: int = N_ACTIONS) -> int:
+    """Return ``action`` as an int in ``0..n_actions - 1``, or raise a clear error (slow path).
 
     ``delivered``: the robot has delivered but still acts (``fixed_agents=True``).
     """
@@ -53,22 +60,20 @@ def check_action(agent: str, action, delivered: bool) -> int:
     if action is None and delivered:
         raise ValueError(
             f"{agent} has delivered and, with fixed_agents=True, stays in agents as a no-op until "
-            "the episode ends: give it any int action 0..3 (it is ignored), not None"
+            f"the episode ends: give it any int action 0..{n_actions - 1} (it is ignored), not None"
         )
     if action is None:
         raise ValueError(
             f"{agent} is still acting: None is only for robots whose termination or "
-            "truncation is True; give an int action 0..3 (0 right, 1 left, 2 up, 3 down)"
+            f"truncation is True; give an int action {actions_text(n_actions)}"
         )
     if isinstance(action, bool) or not isinstance(action, int):
         raise TypeError(
-            f"action for {agent} must be an int 0..3 (0 right, 1 left, 2 up, 3 down), "
+            f"action for {agent} must be an int {actions_text(n_actions)}, "
             f"got {action!r} of type {type(action).__name__}"
         )
-    if not 0 <= action < N_ACTIONS:
-        raise ValueError(
-            f"action for {agent} must be in 0..3 (0 right, 1 left, 2 up, 3 down), got {action}"
-        )
+    if not 0 <= action < n_actions:
+        raise ValueError(f"action for {agent} must be in {actions_text(n_actions)}, got {action}")
     return action
 
 
@@ -101,21 +106,27 @@ class WarehouseAdapter:
             pad=config.view_radius if config.observation == "local" else 0,
             max_cycles=config.max_cycles,
             fixed_agents=config.fixed_agents,
+            wait_action=config.wait_action,
+            lifelong=config.lifelong,
+            task_cells=config.task_cells,
         )
+        self.n_actions = config.n_actions
+        """4 moves, 5 actions with the wait action."""
         self._encoder = make_encoder(config.observation, self.world, config.view_radius)
         if config.flatten:
             self._encoder = FlatEncoder(self._encoder)
         if config.mask_in_observation:
-            self._encoder = MaskedEncoder(self._encoder, self._mask_of, N_ACTIONS)
+            self._encoder = MaskedEncoder(self._encoder, self._mask_of, config.n_actions)
         self._encode = self._encoder.__call__  # a bound method: half the cost of calling the instance
         self._observation_spaces = {a: self._encoder.space for a in self.possible_agents}
-        self._action_spaces = {a: spaces.Discrete(N_ACTIONS) for a in self.possible_agents}
+        self._action_spaces = {a: spaces.Discrete(config.n_actions) for a in self.possible_agents}
         self.state_space = spaces.Box(
             0, config.n_robots + 1, (config.rows, config.cols), dtype=np.int16
         )
         self._mask_info = config.action_mask
         self._started = False
-        self.np_random, self._np_random_seed = seeding.np_random()
+        self.np_random = seeding.np_random()[0]
+        self._task_key: int | None = None
 
     @property
     def cycle(self) -> int:
@@ -130,7 +141,7 @@ class WarehouseAdapter:
             raise self._unknown(agent) from None
 
     def action_space(self, agent: str) -> spaces.Space:
-        """``Discrete(4)``: 0 right, 1 left, 2 up, 3 down."""
+        """``Discrete(4)``: 0 right, 1 left, 2 up, 3 down; ``Discrete(5)`` with the wait action, 4."""
         try:
             return self._action_spaces[agent]
         except KeyError:
@@ -161,8 +172,14 @@ class WarehouseAdapter:
         return self.world.occupancy()
 
     def _reset_world(self, seed: int | None) -> None:
+        """A new episode of the world: a new map with ``random_maps``, a new task key with lifelong tasks.
+
+        The map is drawn from the env's generator; the task key too after a
+        seed (and at the first reset), else it follows from the last one
+        (:func:`warehouse_env.draws.next_key`), as ``vector_env``'s kernel derives it.
+        """
         if seed is not None:
-            self.np_random, self._np_random_seed = seeding.np_random(seed)
+            self.np_random = seeding.np_random(seed)[0]
         world, config = self.world, self.config
         if config.random_maps is not None:
             drawn = random_map(config.rows, config.cols, config.n_robots, config.random_maps, self.np_random)
@@ -170,7 +187,10 @@ class WarehouseAdapter:
             for cell in drawn.obstacles:
                 obstacles[cell] = True
             world.set_map(obstacles, drawn.spawns, drawn.goals)
-        world.reset()
+        if config.lifelong:
+            self._task_key = first_key(self.np_random) if seed is not None or self._task_key is None \
+                else next_key(self._task_key)
+        world.reset(self._task_key)
         self._started = True
 
     def _new_info(self, i: int) -> dict:
@@ -181,6 +201,7 @@ class WarehouseAdapter:
             "collisions": 0,
             "moves": 0,
             "delivered": False,
+            "deliveries": 0,
             "return": 0.0,
         }
         if self._mask_info:
@@ -194,15 +215,19 @@ class WarehouseAdapter:
         info["moves"] = world.moves[i]
         info["collisions"] = world.collisions[i]
         info["delivered"] = world.done[i]
+        info["deliveries"] = world.deliveries[i]
+        info["delivery_point"] = world.goals[i]
         info["return"] = world.returns[i]
         if self._mask_info:
             info["action_mask"] = world.layout.masks[r][c]
 
     def episode_summary(self) -> dict:
-        """Per-robot return, moves, collisions and delivery; success, makespan, sum of costs.
+        """Per-robot return, moves, collisions, delivery and deliveries; success, makespan, sum of costs, throughput.
 
         ``makespan`` is the cycle of the last delivery and ``sum_of_costs`` the
-        total moves of all robots; both are None unless every robot delivered.
+        total moves of all robots; both are None unless every robot delivered
+        (never under lifelong tasks). ``throughput`` is all robots' deliveries
+        per cycle (POGEMA's ``avg_throughput``).
         """
         if not self._started:
             raise RuntimeError("call reset() before episode_summary()")

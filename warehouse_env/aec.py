@@ -7,7 +7,6 @@ from pettingzoo.utils.env import AECIterable
 
 from warehouse_env.adapter import EPISODE_OVER, WarehouseAdapter, check_action
 from warehouse_env.config import WarehouseConfig
-from warehouse_env.core import N_ACTIONS
 
 
 class _AgentIterable(AECIterable):
@@ -43,9 +42,10 @@ class WarehouseEnv(WarehouseAdapter, AECEnv):
 
     Actions:
         ``Discrete(4)``: 0 right (col + 1), 1 left (col - 1), 2 up (row - 1),
-        3 down (row + 1). There is no wait action. A move off the grid, into
-        an obstacle or into another robot's cell is blocked: the robot stays
-        and a collision is counted.
+        3 down (row + 1). With ``wait_action=True``, ``Discrete(5)``: 4 waits
+        (the robot stays, pays the move reward, is never blocked). A move off
+        the grid, into an obstacle or into another robot's cell is blocked:
+        the robot stays and a collision is counted.
 
     Observations:
         ``"paper"`` (default): int8 ``(rows, cols)``, 0 empty, 1 this robot,
@@ -72,11 +72,19 @@ class WarehouseEnv(WarehouseAdapter, AECEnv):
         (with ``fixed_agents=True`` it stays as a no-op until the episode
         ends). The episode terminates when every robot has delivered. After
         ``max_cycles`` cycles (default 500) the robots still acting are
-        truncated, never terminated. ``episode_summary()`` sums the episode up;
-        each robot's info holds only numbers and arrays (``position``,
-        ``delivery_point``, ``moves``, ``collisions``, ``delivered``,
-        ``return``, and ``action_mask`` when asked for), which every library
-        can batch.
+        truncated, never terminated. With ``tasks="lifelong"`` a robot that
+        delivers gets a new delivery point at once and never finishes: the
+        episode ends only by truncation. ``episode_summary()`` sums the
+        episode up (``throughput``: deliveries per cycle); each robot's info
+        holds only numbers and arrays (``position``, ``delivery_point``,
+        ``moves``, ``collisions``, ``delivered``, ``deliveries``, ``return``,
+        and ``action_mask`` when asked for), which every library can batch.
+
+    Versions (``Warehouse-v0``):
+        0.1.0: the report's one-shot task, four moves. 0.2.0: ``tasks="lifelong"``,
+        ``task_cells`` and ``wait_action`` (defaults unchanged: every 0.1.0
+        episode plays the same); infos gain ``deliveries``, the summary
+        ``deliveries`` and ``throughput``.
 
     Arguments:
         ``config``: a ``WarehouseConfig`` (default: the report's case 5), and
@@ -138,8 +146,8 @@ class WarehouseEnv(WarehouseAdapter, AECEnv):
         agent = self.agent_selection
         world = self.world
         i = world.order[world.turn]
-        if action.__class__ is not int or not 0 <= action < N_ACTIONS:
-            action = check_action(agent, action, world.done[i])
+        if action.__class__ is not int or not 0 <= action < self.n_actions:
+            action = check_action(agent, action, world.done[i], self.n_actions)
         rewards = self.rewards
         last = self._last_rewarded
         if last is not None:
@@ -153,6 +161,8 @@ class WarehouseEnv(WarehouseAdapter, AECEnv):
             info["moves"] = world.moves[i]
             info["collisions"] = world.collisions[i]
             info["delivered"] = done[i]
+            info["deliveries"] = world.deliveries[i]
+            info["delivery_point"] = world.goals[i]
             info["return"] = world.returns[i]
             if self._mask_info:
                 info["action_mask"] = world.layout.masks[r][c]

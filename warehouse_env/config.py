@@ -15,18 +15,21 @@ from typing import Literal, get_args
 
 import numpy as np
 
+from warehouse_env.geometry import N_ACTIONS
 from warehouse_env.layouts import PAPER_GOALS, PAPER_MAP, parse_ascii, random_map
-from warehouse_env.map_checks import cells_of, check_map
+from warehouse_env.map_checks import cells_of, check_map, check_tasks
 from warehouse_env.report import CASE_NUMBERS, CASES
 from warehouse_env.validation import check_bool, check_choice, check_int, check_number
 
 Cell = tuple[int, int]
 ObservationMode = Literal["paper", "channels", "local"]
 FinishedMode = Literal["park", "remove"]
+TaskMode = Literal["one-shot", "lifelong"]
 RenderMode = Literal["human", "ansi", "rgb_array"]
 
 OBSERVATION_MODES = get_args(ObservationMode)
 FINISHED_MODES = get_args(FinishedMode)
+TASK_MODES = get_args(TaskMode)
 RENDER_MODES = get_args(RenderMode)
 
 MAX_CELLS = 1_000_000
@@ -83,6 +86,23 @@ class WarehouseConfig:
     finished: FinishedMode = "park"
     """What a robot does once delivered: ``"park"`` stays on its delivery point
     and blocks that cell; ``"remove"`` leaves the grid."""
+    tasks: TaskMode = "one-shot"
+    """``"one-shot"`` (the report's): each robot delivers once, then is done
+    (see ``finished``); the episode ends when all have delivered.
+    ``"lifelong"`` (rware's and POGEMA's task): a robot that enters its
+    delivery point counts a delivery (``reward_delivered``) and at once gets a
+    new one, drawn by the env's seeded stream uniformly from ``task_cells``
+    (not its own cell, not another robot's current delivery point); robots
+    never finish and the episode ends by truncation at ``max_cycles``. Needs
+    an observation that shows delivery points (``"channels"`` or ``"local"``)."""
+    task_cells: tuple[Cell, ...] | None = None
+    """Where lifelong delivery points are drawn (``tasks="lifelong"`` only).
+    None: every free cell of the robots' region (the map's free cells that
+    the spawns can reach); else a list of such cells, more than there are
+    robots."""
+    wait_action: bool = False
+    """Add a fifth action, 4 (wait): the robot stays put, pays ``reward_move``
+    and is never blocked. False: the report's four moves."""
     fixed_agents: bool = False
     """False: a finished robot leaves ``agents`` at the end of its cycle.
     True: it stays in ``agents`` as a no-op (reward 0, action ignored) until the
@@ -123,6 +143,8 @@ class WarehouseConfig:
             check_bool(name, getattr(self, name))
         check_choice("observation", self.observation, OBSERVATION_MODES)
         check_choice("finished", self.finished, FINISHED_MODES)
+        check_choice("tasks", self.tasks, TASK_MODES)
+        check_bool("wait_action", self.wait_action)
         if self.render_mode is not None:
             check_choice("render_mode", self.render_mode, RENDER_MODES)
         if self.observation != "local" and self.view_radius != 2:
@@ -134,12 +156,25 @@ class WarehouseConfig:
             object.__setattr__(self, "random_maps", _check_density("random_maps", self.random_maps, or_none=True))
         for name in ("obstacles", "spawns", "goals"):
             object.__setattr__(self, name, cells_of(name, getattr(self, name), self.rows, self.cols))
+        if self.task_cells is not None:
+            object.__setattr__(self, "task_cells", cells_of("task_cells", self.task_cells, self.rows, self.cols))
         check_map(self)
+        check_tasks(self)
 
     @property
     def n_robots(self) -> int:
         """Number of robots (the length of ``spawns``)."""
         return len(self.spawns)
+
+    @property
+    def n_actions(self) -> int:
+        """Number of actions: 4 moves, and the wait action (4) with ``wait_action``."""
+        return N_ACTIONS + self.wait_action
+
+    @property
+    def lifelong(self) -> bool:
+        """Whether ``tasks`` is ``"lifelong"``."""
+        return self.tasks == "lifelong"
 
     @property
     def agents(self) -> list[str]:

@@ -20,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from warehouse_env.draws import next_task
 from warehouse_env.geometry import (
     ACTION_NAMES,
     DELTAS,
@@ -41,12 +42,13 @@ from warehouse_env.moves import (
     ROBOT,
     SELF,
     UP,
+    WAIT,
     Layout,
 )
 
 __all__ = [
     "ACTION_NAMES", "BLOCKED", "DELIVERED", "DELTAS", "DOWN", "EMPTY", "LEFT", "MOVED", "N_ACTIONS", "OBSTACLE",
-    "RIGHT", "ROBOT", "SELF", "UP", "Cell", "Layout", "Warehouse", "connected_components", "next_mover",
+    "RIGHT", "ROBOT", "SELF", "UP", "WAIT", "Cell", "Layout", "Warehouse", "connected_components", "next_mover",
     "open_moves", "shortest_distances",
 ]
 
@@ -68,7 +70,14 @@ class Warehouse:
     memoryview, which costs less per cell); ``positions`` list of ``(row, col)``;
     ``done``, ``moves``, ``collisions``, ``returns`` lists per robot;
     ``order`` the robots still acting, in turn order; ``turn`` the index in
-    ``order`` of the robot to act; ``cycle``; ``delivered_cycle`` per robot.
+    ``order`` of the robot to act; ``cycle``; ``delivered_cycle`` per robot;
+    ``goals`` the robots' current delivery points (the layout's at reset);
+    ``deliveries`` per robot; with lifelong tasks ``task_key`` and ``draws``
+    (each robot's next draw number) of the stream of delivery points.
+
+    Under lifelong tasks (``lifelong=True``) a robot that enters its delivery
+    point counts a delivery and at once gets the next one from the stream;
+    no robot is ever done, and the episode ends by truncation.
 
     Arguments: ``obstacles``, ``spawns``, ``goals`` and the keywords of
     :meth:`Layout.of`, plus ``max_cycles`` and ``fixed_agents``.
@@ -76,33 +85,47 @@ class Warehouse:
 
     def __init__(self, obstacles: np.ndarray, spawns: Sequence[Cell], goals: Sequence[Cell], *,
                  rewards: tuple[float, float, float] = (-0.1, -2.0, 10.0), reward_closer: float = 0.0,
-                 remove_finished: bool = False, pad: int = 0, max_cycles: int = 500, fixed_agents: bool = False):
+                 remove_finished: bool = False, pad: int = 0, max_cycles: int = 500, fixed_agents: bool = False,
+                 wait_action: bool = False, lifelong: bool = False, task_cells: Sequence[Cell] | None = None):
         self.layout = Layout.of(obstacles, spawns, goals, rewards=rewards, reward_closer=reward_closer,
-                                remove_finished=remove_finished, pad=pad)
+                                remove_finished=remove_finished, pad=pad, wait_action=wait_action,
+                                lifelong=lifelong, task_cells=task_cells)
         self.rows, self.cols = self.layout.shape
         self.n_robots = len(spawns)
         self.max_cycles = int(max_cycles)
         self.fixed_agents = bool(fixed_agents)
-        self.reset()
+        self.lifelong = bool(lifelong)
+        self.reset(0 if lifelong else None)
 
     def set_map(self, obstacles: np.ndarray, spawns: Sequence[Cell], goals: Sequence[Cell]) -> None:
-        """Replace the map (same size and robot count); takes effect at :meth:`reset`."""
+        """Replace the map (same size and robot count; lifelong tasks on its region); takes effect at :meth:`reset`."""
         if np.shape(obstacles) != (self.rows, self.cols) or len(spawns) != self.n_robots:
             raise ValueError("set_map keeps the grid size and the number of robots")
         old = self.layout
         self.layout = Layout.of(obstacles, spawns, goals, rewards=old.rewards, reward_closer=old.reward_closer,
-                                remove_finished=old.remove_finished, pad=old.pad)
+                                remove_finished=old.remove_finished, pad=old.pad, wait_action=old.wait_action,
+                                lifelong=self.lifelong)
 
     # Read-only views of the layout, for observers and renderers.
     obstacles = property(lambda self: self.layout.obstacles)
     spawns = property(lambda self: self.layout.spawns)
-    goals = property(lambda self: self.layout.goals)
     pad = property(lambda self: self.layout.pad)
 
-    def reset(self) -> None:
-        """Every robot on its spawn, counters zeroed, cycle 0, robot 0's turn."""
+    def reset(self, task_key: int | None = None) -> None:
+        """Every robot on its spawn and given its first delivery point, counters zeroed, cycle 0, robot 0's turn.
+
+        ``task_key`` (an int in ``[0, 2**64)``, lifelong tasks only, where it
+        is required) keys the episode's stream of delivery points
+        (:mod:`warehouse_env.draws`).
+        """
+        if self.lifelong != (task_key is not None):
+            raise ValueError("reset takes a task_key with lifelong tasks, and only then")
         self.place(self.layout.spawns, (False,) * self.n_robots)
         n = self.n_robots
+        self.goals = list(self.layout.goals)
+        self.deliveries = [0] * n
+        self.draws = [0] * n
+        self.task_key = task_key
         self.moves = [0] * n
         self.collisions = [0] * n
         self.returns = [0.0] * n
@@ -142,12 +165,15 @@ class Warehouse:
     def move(self, i: int, action: int) -> tuple[int, float]:
         """Apply robot ``i``'s action; return ``(outcome, reward)`` (MOVED, BLOCKED or DELIVERED).
 
-        ``action`` must be an int in 0..3 and robot ``i`` not done: the callers
-        check. The move is :meth:`Layout.outcome` on this state, then applied.
+        ``action`` must be one of the layout's actions (0..3, and 4 with the
+        wait action) and robot ``i`` not done: the callers check. The move is
+        :meth:`Layout.outcome` on this state, then applied; a delivery under
+        lifelong tasks draws the robot's next delivery point
+        (:func:`warehouse_env.draws.next_task`) instead of finishing it.
         """
         here = self.positions[i]
         layout, cells = self.layout, self._grid
-        there, outcome, reward = layout.outcome(i, here, action, cells)
+        there, outcome, reward = layout.outcome(i, here, action, cells, self.goals[i])
         self.moves[i] += 1
         self.returns[i] += reward
         if outcome == BLOCKED:
@@ -157,6 +183,11 @@ class Warehouse:
         cells[here[0] + p, here[1] + p] = EMPTY
         self.positions[i] = there
         if outcome == DELIVERED:
+            self.deliveries[i] += 1
+            if self.lifelong:  # a new delivery point at once: later robots of this cycle see it
+                self.goals[i], self.draws[i] = next_task(self.task_key, i, self.draws[i], layout.tasks, self.goals)
+                cells[there[0] + p, there[1] + p] = ROBOT
+                return outcome, reward
             self.done[i] = True
             self.delivered_cycle[i] = self.cycle + 1
             self._arrived = True
@@ -231,10 +262,14 @@ class Warehouse:
         return grid
 
     def summary(self, agents: Sequence[str]) -> dict:
-        """Per-robot return, moves, collisions and delivery (keyed by ``agents``); success, makespan, sum of costs.
+        """Per-robot return, moves, collisions, delivery and deliveries (keyed by ``agents``); success, makespan,
+        sum of costs, throughput.
 
         ``makespan`` is the cycle of the last delivery and ``sum_of_costs`` the
-        total moves of all robots; both are None unless every robot delivered.
+        total moves of all robots; both are None unless every robot delivered
+        (never under lifelong tasks, where no robot finishes). ``throughput``
+        is all robots' deliveries over the cycles played (0.0 before the
+        first cycle), POGEMA's ``avg_throughput``.
         """
         success = all(self.done)
         return {
@@ -242,10 +277,12 @@ class Warehouse:
             "moves": dict(zip(agents, self.moves)),
             "collisions": dict(zip(agents, self.collisions)),
             "delivered": dict(zip(agents, self.done)),
+            "deliveries": dict(zip(agents, self.deliveries)),
             "success": success,
             "cycles": self.cycle,
             "makespan": max(self.delivered_cycle) if success else None,
             "sum_of_costs": sum(self.moves) if success else None,
+            "throughput": sum(self.deliveries) / self.cycle if self.cycle else 0.0,
         }
 
 

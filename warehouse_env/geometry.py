@@ -81,3 +81,10 @@ def open_moves(obstacles: np.ndarray) -> np.ndarray:
     for a, (dr, dc) in enumerate(DELTAS):
         moves[:, :, a] = free[1 + dr : 1 + dr + rows, 1 + dc : 1 + dc + cols]
     return moves
+
+
+def region_cells(obstacles: np.ndarray, start: Cell) -> tuple[Cell, ...]:
+    """The free cells of the region ``start`` lies in, row by row: where a robot spawned there can go."""
+    labels = connected_components(obstacles)
+    rows, cols = np.nonzero(labels == labels[start])
+    return tuple(zip(rows.tolist(), cols.tolist()))

@@ -83,3 +83,47 @@ def check_map(config) -> None:
                 f"robot_{k}'s delivery point {goal} cannot be reached from its spawn {spawn}: "
                 "obstacles wall it off; remove an obstacle or move the delivery point"
             )
+
+
+def check_tasks(config) -> None:
+    """A clear error unless ``config``'s task options fit together (after :func:`check_map`).
+
+    Lifelong tasks need an observation that shows the delivery point, robots
+    that never finish (``finished="park"``), no distance shaping, the spawns
+    in one region and more task cells than robots, each in that region.
+    """
+    if not config.lifelong:
+        if config.task_cells is not None:
+            raise ValueError("task_cells only applies to tasks='lifelong'; leave it None or set tasks='lifelong'")
+        return
+    if config.observation == "paper":
+        raise ValueError("tasks='lifelong' needs an observation that shows the delivery point: "
+                         "observation='channels' or 'local' (the report's 'paper' matrix shows none)")
+    if config.finished != "park":
+        raise ValueError("tasks='lifelong': robots never finish, so finished must stay 'park' (the default)")
+    if config.reward_closer:
+        raise ValueError("reward_closer (distance shaping) is not available with tasks='lifelong': leave it 0")
+    if config.task_cells is not None and config.random_maps is not None:
+        raise ValueError("task_cells cannot be given with random_maps (each episode draws a new map): leave it None")
+    if config.random_maps is not None:
+        return
+    labels = connected_components(config.obstacle_mask())
+    region = labels[config.spawns[0]]
+    for k, spawn in enumerate(config.spawns):
+        if labels[spawn] != region:
+            raise ValueError(f"tasks='lifelong' needs every robot in one region, but obstacles wall robot_{k} "
+                             f"at {spawn} off robot_0 at {config.spawns[0]}; remove an obstacle or move a spawn")
+    cells = config.task_cells
+    if cells is None:
+        count = int((labels == region).sum())
+    else:
+        if len(set(cells)) != len(cells):
+            raise ValueError("task_cells lists a cell twice; list each task cell once")
+        for k, cell in enumerate(cells):
+            if labels[cell] != region:
+                raise ValueError(f"task_cells[{k}] = {cell} is an obstacle or walled off from the robots; "
+                                 "list only free cells the robots can reach")
+        count = len(cells)
+    if count <= config.n_robots:
+        raise ValueError(f"tasks='lifelong' draws delivery points from {count} task cells for {config.n_robots} "
+                         "robots: give more task cells than robots (or fewer robots)")

@@ -6,7 +6,6 @@ from pettingzoo import ParallelEnv
 
 from warehouse_env.adapter import EPISODE_OVER, WarehouseAdapter, check_action
 from warehouse_env.config import WarehouseConfig
-from warehouse_env.core import N_ACTIONS
 
 
 class WarehouseParallelEnv(WarehouseAdapter, ParallelEnv):
@@ -60,8 +59,8 @@ class WarehouseParallelEnv(WarehouseAdapter, ParallelEnv):
                     f"no action for {agent}: give one action per agent in env.agents {agents}"
                 )
             action = actions[agent]
-            if action.__class__ is not int or not 0 <= action < N_ACTIONS:
-                action = check_action(agent, action, self.world.done[self._index[agent]])
+            if action.__class__ is not int or not 0 <= action < self.n_actions:
+                action = check_action(agent, action, self.world.done[self._index[agent]], self.n_actions)
             checked.append(action)
         world, infos, names, index = self.world, self._infos, self.possible_agents, self._index
         values, ending = world.play_cycle(checked)

@@ -16,11 +16,10 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 
 from warehouse_env import batch
-from warehouse_env.adapter import WarehouseAdapter
+from warehouse_env.adapter import WarehouseAdapter, actions_text
 from warehouse_env.batch.features import Boards, boards_of
 from warehouse_env.batch.numpy_calls import NumpyCalls
 from warehouse_env.config import WarehouseConfig
-from warehouse_env.core import N_ACTIONS
 from warehouse_env.env import make_config
 from warehouse_env.vector_buffers import checked_nbytes_per_env, copied, copied_infos, new_buffers
 from warehouse_env.vector_spaces import batched_action_space, batched_observation_space, robot_spaces
@@ -32,7 +31,7 @@ class VectorWarehouse:
     ``step(actions)`` is the parallel env's ``step``: int ``(num_envs, robots)``
     actions, one cycle in which every acting robot of every warehouse moves
     once in turn order; actions of robots that do not act are ignored (every
-    entry must still be in 0..3). ``step_turn(actions)`` is the AEC env's
+    entry must still be in 0..3, or 0..4 with the wait action). ``step_turn(actions)`` is the AEC env's
     ``step``: int ``(num_envs,)`` actions, one move per warehouse by the robot
     whose turn it is, which sees the moves made before it.
 
@@ -48,8 +47,9 @@ class VectorWarehouse:
     reward 0 and False flags.
 
     ``infos`` (``(num_envs, robots)`` unless said): ``position`` and
-    ``delivery_point`` int ``(..., 2)`` as ``(row, col)``, ``moves``,
-    ``collisions``, ``delivered``, ``return`` (the current episode's, as in the
+    ``delivery_point`` int ``(..., 2)`` as ``(row, col)`` (the current one:
+    lifelong tasks draw a new one at each delivery), ``moves``,
+    ``collisions``, ``delivered``, ``deliveries``, ``return`` (the current episode's, as in the
     envs' infos), ``action_mask`` int8 ``(..., 4)`` with ``action_mask=True``,
     ``active`` (the robot was in the env's ``agents`` when the call began),
     ``episode_end`` ``(num_envs,)``, the ``final_*`` entries below and, from
@@ -61,10 +61,11 @@ class VectorWarehouse:
     new episode, and the finished episode is in ``final_observation``
     (``(num_envs, robots, *observation_shape)``; ``final_action_mask`` too with
     ``mask_in_observation``) and in ``final_return``, ``final_moves``,
-    ``final_collisions``, ``final_delivered`` and, per warehouse,
+    ``final_collisions``, ``final_delivered``, ``final_deliveries`` and, per warehouse,
     ``final_success``, ``final_cycles``, ``final_makespan`` and
-    ``final_sum_of_costs`` (-1 unless every robot delivered), the numbers of
-    the envs' ``episode_summary()``. The ``final_*`` rows are valid only where
+    ``final_sum_of_costs`` (-1 unless every robot delivered),
+    ``final_throughput`` (deliveries per cycle), the numbers of the envs'
+    ``episode_summary()``. The ``final_*`` rows are valid only where
     ``episode_end`` is True (with ``copy=True`` the others are zero).
 
     Seeding: warehouse k uses the generator that ``reset(seed=seed + k)``
@@ -72,7 +73,10 @@ class VectorWarehouse:
     ``parallel_env().reset(seed=seed)`` exactly, and warehouse k follows a
     parallel env reset with ``seed + k`` and then reset without a seed after
     each episode. With no seed, a random base seed is drawn. Only
-    ``random_maps`` consumes randomness.
+    ``random_maps`` and lifelong tasks consume randomness: lifelong delivery
+    points come from a counter-based stream keyed once per seeded episode
+    (:mod:`warehouse_env.draws`), which the kernel computes to the same bits
+    as the envs.
 
     Backend: ``"numba"`` runs cycles, turns, observations and masks in
     compiled kernels (numba installed: the ``fast`` extra), ``"numpy"`` in
@@ -149,7 +153,7 @@ class VectorWarehouse:
 
     @property
     def single_action_space(self) -> spaces.Discrete:
-        """One robot's action space: ``Discrete(4)``, as ``parallel_env(config).action_space(agent)``."""
+        """One robot's action space: ``Discrete(4)`` (5 with the wait action), as ``parallel_env(config).action_space(agent)``."""
         return self._robot_spaces[1]
 
     @functools.cached_property
@@ -200,11 +204,11 @@ class VectorWarehouse:
         seed = _checked_seed(seed)
         if seed is None and self._rngs is None:
             seed = self._seed if self._seed is not None else int(np.random.SeedSequence().entropy)
-        if seed is not None and self.config.random_maps is not None:
+        if seed is not None and (self.config.random_maps is not None or self.config.lifelong):
             self._rngs = [seeding.np_random(seed + k)[0] for k in range(self.num_envs)]
         elif seed is not None:
             self._rngs = []
-        batch.reset(self._rules, self._state, self._all, self._rngs)
+        batch.reset(self._rules, self._state, self._all, self._rngs, seeded=seed is not None)
         self._started = True
         out = self._buffers
         out.infos["episode_end"][:] = False
@@ -244,13 +248,15 @@ class VectorWarehouse:
             raise IndexError(f"warehouse {k} does not exist: num_envs is {self.num_envs}")
         s = self._state
         agents = self.config.agents
-        success = bool(s.done[k].all())
+        success, cycles = bool(s.done[k].all()), int(s.cycle[k])
         return {
             "returns": dict(zip(agents, s.returns[k].tolist())), "moves": dict(zip(agents, s.moves[k].tolist())),
             "collisions": dict(zip(agents, s.collisions[k].tolist())),
-            "delivered": dict(zip(agents, s.done[k].tolist())), "success": success, "cycles": int(s.cycle[k]),
+            "delivered": dict(zip(agents, s.done[k].tolist())),
+            "deliveries": dict(zip(agents, s.deliveries[k].tolist())), "success": success, "cycles": cycles,
             "makespan": int(s.delivered_cycle[k].max()) if success else None,
             "sum_of_costs": int(s.moves[k].sum()) if success else None,
+            "throughput": int(s.deliveries[k].sum()) / cycles if cycles else 0.0,
         }
 
     def _checked(self, actions, shape: tuple[int, ...], method: str) -> np.ndarray:
@@ -260,7 +266,7 @@ class VectorWarehouse:
             raise RuntimeError(f"call reset() before {method}()")
         actions = np.asarray(actions)
         if not np.issubdtype(actions.dtype, np.integer):
-            raise TypeError(f"{method} actions must be ints 0..3 (0 right, 1 left, 2 up, 3 down), got dtype {actions.dtype}")
+            raise TypeError(f"{method} actions must be ints {actions_text(self.config.n_actions)}, got dtype {actions.dtype}")
         if actions.shape != shape:
             raise ValueError(f"{method} takes actions of shape {shape} (num_envs{', robots' if len(shape) == 2 else ''}), got {actions.shape}")
         return actions
@@ -278,12 +284,12 @@ class VectorWarehouse:
             raise RuntimeError(f"{what} on a closed vector_env: close() let go of its arrays; make a new one "
                                "with warehouse_env.vector_env(...)")
 
-    @staticmethod
-    def _failed(code: int, actions: np.ndarray, method: str) -> None:
-        """Raise the error of a call refused with ``code`` (1: an action not in 0..3, 2: a cycle under way)."""
+    def _failed(self, code: int, actions: np.ndarray, method: str) -> None:
+        """Raise the error of a call refused with ``code`` (1: an action not in 0..3 or 0..4, 2: a cycle under way)."""
         if code == 1:
-            bad = tuple(int(x) for x in np.argwhere((actions < 0) | (actions >= N_ACTIONS))[0])
-            raise ValueError(f"{method} actions must be in 0..3 (ignored entries too), got {actions[bad]} at index {bad}")
+            n = self.config.n_actions
+            bad = tuple(int(x) for x in np.argwhere((actions < 0) | (actions >= n))[0])
+            raise ValueError(f"{method} actions must be in 0..{n - 1} (ignored entries too), got {actions[bad]} at index {bad}")
         if code:
             raise RuntimeError("a cycle is under way (step_turn was called): finish it with step_turn before step")
 

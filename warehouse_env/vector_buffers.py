@@ -16,9 +16,8 @@ import numpy as np
 
 from warehouse_env.batch.numpy_calls import FINAL_ROBOT
 from warehouse_env.batch.rules import Rules, State, empty_state
-from warehouse_env.core import N_ACTIONS
 
-FINAL_ENV = ("success", "cycles", "makespan", "sum_of_costs")
+FINAL_ENV = ("success", "cycles", "makespan", "sum_of_costs", "throughput")
 """The per-warehouse ``final_*`` infos."""
 FALLBACK_LIMIT = 2**40
 """The limit, in bytes (1 TiB), where the operating system does not report its physical memory."""
@@ -61,25 +60,26 @@ def new_buffers(rules: Rules, state: State, observation_shape: tuple[int, ...], 
     def observations(lead: tuple[int, ...]):
         obs = np.zeros(lead + observation_shape, dtype=observation_dtype)
         if config.mask_in_observation:
-            return {"observation": obs, "action_mask": np.zeros(lead + (N_ACTIONS,), dtype=np.int8)}
+            return {"observation": obs, "action_mask": np.zeros(lead + (config.n_actions,), dtype=np.int8)}
         return obs
 
     infos = {
         "position": np.zeros((k, n, 2), dtype=np.intp), "delivery_point": np.zeros((k, n, 2), dtype=np.intp),
-        "moves": state.moves, "collisions": state.collisions, "delivered": state.done, "return": state.returns,
+        "moves": state.moves, "collisions": state.collisions, "delivered": state.done,
+        "deliveries": state.deliveries, "return": state.returns,
         "active": np.zeros((k, n), dtype=bool), "episode_end": np.zeros(k, dtype=bool), "agent": state.turn,
     }
     if config.action_mask:
-        infos["action_mask"] = np.zeros((k, n, N_ACTIONS), dtype=np.int8)
+        infos["action_mask"] = np.zeros((k, n, config.n_actions), dtype=np.int8)
     final = observations((k, n))
     if config.mask_in_observation:
         infos["final_observation"], infos["final_action_mask"] = final.values()
     else:
         infos["final_observation"] = final
-    for name, like in zip(FINAL_ROBOT, (state.returns, state.moves, state.collisions, state.done)):
+    for name, like in zip(FINAL_ROBOT, (state.returns, state.moves, state.collisions, state.done, state.deliveries)):
         infos[f"final_{name}"] = np.zeros_like(like)
     for name in FINAL_ENV:
-        infos[f"final_{name}"] = np.zeros(k, dtype=bool if name == "success" else np.int64)
+        infos[f"final_{name}"] = np.zeros(k, dtype={"success": bool, "throughput": np.float64}.get(name, np.int64))
     return Buffers(observations((k, n)), observations((k,)), np.zeros((k, n)), np.zeros((k, n), dtype=bool),
                    np.zeros((k, n), dtype=bool), infos)
 

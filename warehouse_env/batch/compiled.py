@@ -39,7 +39,8 @@ def state_arguments(state) -> tuple:
     distances = np.zeros((0, 0, 0), dtype=np.int32) if state.distances is None else state.distances
     return (state.turn, state.grid, state.positions, state.goals, distances, state.done, state.acting, state.moves,
             state.collisions, state.returns, state.delivered_cycle, state.cycle, state.arrived, state.walls,
-            state.spawns)
+            state.spawns, state.first_goals, state.deliveries, state.draws, state.task_key, state.tasks,
+            state.task_count)
 
 
 @lru_cache(maxsize=64)
@@ -49,7 +50,8 @@ def rules_arguments(config) -> tuple:
     (cached: computing them costs more than a cycle at small K)."""
     rules = rules_of(config, "numpy")
     params = np.array([config.finished == "remove", config.max_cycles, config.fixed_agents, kernels.MODES[config.observation],
-                       config.finished == "park", rules.pad, rules.rows, rules.cols, rules.width], dtype=np.int64)
+                       config.finished == "park", rules.pad, rules.rows, rules.cols, rules.width, config.lifelong],
+                      dtype=np.int64)
     table = np.append(rules.rewards, float(config.reward_closer))
     return rules.deltas, table, params, coordinates(rules.rows, rules.cols, rules.pad, rules.width)
 
@@ -66,7 +68,8 @@ NO_WORDS = np.zeros((0, 1, 0), dtype=np.int32)
 _NO_OBS = np.zeros((0, 1, 0), dtype=np.int8)
 _NO_CELLS = np.zeros((0, 1, 2), dtype=np.intp)
 _NO_FINALS = (_NO_OBS, NO_MASKS, np.zeros((0, 1)), *(np.zeros((0, 1), dtype=np.int64),) * 2,
-              np.zeros((0, 1), dtype=bool), np.zeros(0, dtype=bool), *(np.zeros(0, dtype=np.int64),) * 3)
+              np.zeros((0, 1), dtype=bool), np.zeros(0, dtype=bool), *(np.zeros(0, dtype=np.int64),) * 3,
+              np.zeros((0, 1), dtype=np.int64), np.zeros(0))
 
 
 def _flat(observations, lead: int):
@@ -99,11 +102,12 @@ class CompiledCalls:
         self._auto_reset = rules.config.random_maps is None
         self._all = np.arange(state.cycle.size)
         self._state_args, self._rules_args = state_arguments(state), rules_arguments(rules.config)
-        masks = infos["action_mask"].reshape(-1, n, 4) if "action_mask" in infos else NO_MASKS
+        masks = infos["action_mask"].reshape(-1, n, rules.deltas.size) if "action_mask" in infos else NO_MASKS
         final_obs = {"observation": infos["final_observation"], "action_mask": infos["final_action_mask"]} \
             if "final_action_mask" in infos else infos["final_observation"]
         self._finals = (*_flat(final_obs, n), *(infos[f"final_{name}"] for name in (
-            "return", "moves", "collisions", "delivered", "success", "cycles", "makespan", "sum_of_costs")))
+            "return", "moves", "collisions", "delivered", "success", "cycles", "makespan", "sum_of_costs",
+            "deliveries", "throughput")))
         live = (rewards, terminations, truncations, infos["active"], infos["episode_end"])
         self._outputs = {}
         for turn, given in ((False, observations), (True, turn_observations)):

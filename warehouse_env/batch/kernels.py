@@ -75,6 +75,41 @@ def observe_one(mode, park, grid, positions, goals, done, rc, k, i, pad, rows, c
     out[a, b, 2 * area + dr * side + dc] = 1.0
 
 
+M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
+GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+"""The constants of :mod:`warehouse_env.draws`, as numba's wrapping uint64."""
+
+
+@njit(inline="always")
+def mix(x):
+    """:func:`warehouse_env.draws.mix` on a uint64."""
+    x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return x ^ (x >> np.uint64(31))
+
+
+@njit(inline="always")
+def draw(key, robot, number, choices):
+    """:func:`warehouse_env.draws.draw`: an index in ``range(choices)``."""
+    h = mix(mix(key + np.uint64(robot + 1) * GOLDEN) + np.uint64(number) * GOLDEN)
+    return np.int64(((h >> np.uint64(32)) * np.uint64(choices)) >> np.uint64(32))
+
+
+@njit(inline="always")
+def next_task(task_key, draws, tasks, task_count, goals, w, u, n):
+    """:func:`warehouse_env.draws.next_task` for robot ``u`` of warehouse ``w``: its goal and draw number change."""
+    number = draws[w, u]
+    while True:
+        cell = tasks[w, U(draw(task_key[w], u, number, task_count[w]))]
+        number += 1
+        taken = False
+        for j in range(n):
+            taken |= goals[w, U(j)] == cell
+        if not taken:
+            break
+    goals[w, u], draws[w, u] = cell, number
+
+
 @njit(inline="always")
 def paper_interior(grid, k, pad, rows, cols, width, out, a, b):
     """Warehouse ``k``'s grid without its border into the flat ``out[a, b]`` (``"paper"`` before the robot's cell)."""
@@ -151,14 +186,15 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
     (one loop each compiles to faster code than one loop doing all three).
     """
     (turn, grid, positions, goals, distances, done, acting, moves, collisions, returns, delivered_cycle, cycle,
-     arrived, walls, spawns) = state
+     arrived, walls, spawns, first_goals, deliveries, draws, task_key, tasks, task_count) = state
     deltas, table, params, rc = rules
     remove, max_cycles, fixed_agents, closer = params[0] != 0, params[1], params[2] != 0, table[3]
     mode, park, pad, rows, cols, width = params[3], params[4] != 0, params[5], params[6], params[7], params[8]
+    lifelong = params[9] != 0
     (rewards, terminations, truncations, active, episode_end, obs, obs_masks, position, delivery_point, masks,
      words) = outputs
     (final_obs, final_masks, final_return, final_moves, final_collisions, final_delivered, final_success,
-     final_cycles, final_makespan, final_sum_of_costs) = finals
+     final_cycles, final_makespan, final_sum_of_costs, final_deliveries, final_throughput) = finals
     n = acting.shape[1]
     if play:
         flat, bad = actions.reshape(-1), False
@@ -194,7 +230,7 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
                 continue
             here = positions[w, u]
             there = here + deltas[U(actions[w, U(j - first)])]
-            free = grid[w, U(there)] == EMPTY
+            free = grid[w, U(there)] == EMPTY or there == here  # there == here: the wait action
             delivered = free and there == goals[w, u]
             reward = table[np.int64(free) + np.int64(delivered)]
             target = there if free else here
@@ -205,11 +241,16 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
                 reward += closer * (distances[w, u, U(here)] - distances[w, u, U(target)]) if free else 0.0
             moves[w, u] += 1
             collisions[w, u] += not free
+            deliveries[w, u] += delivered
+            returns[w, u] += reward
+            rewards[w, u] = reward
+            if lifelong:
+                if delivered:
+                    next_task(task_key, draws, tasks, task_count, goals, w, u, n)
+                continue
             done[w, u] = delivered
             delivered_cycle[w, u] = cycle[w] + 1 if delivered else 0
             arrived[w] |= delivered
-            returns[w, u] += reward
-            rewards[w, u] = reward
         over = True
         for j in range(n if play == 1 else first + 1, n):
             if acting[w, U(j)]:
@@ -238,14 +279,17 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
             continue
         observe_warehouse(k, 0, final_obs, words[:0], final_masks, mode, park, grid, positions, goals, done, walls, deltas, rc,
                           pad, rows, cols, width)
-        success, makespan, cost = True, 0, 0
+        success, makespan, cost, delivered_total = True, 0, 0, 0
         for i in range(n):
             final_return[k, i], final_moves[k, i] = returns[k, i], moves[k, i]
             final_collisions[k, i], final_delivered[k, i] = collisions[k, i], done[k, i]
+            final_deliveries[k, i] = deliveries[k, i]
             success &= done[k, i]
             makespan, cost = max(makespan, delivered_cycle[k, i]), cost + moves[k, i]
+            delivered_total += deliveries[k, i]
         final_success[k], final_cycles[k] = success, cycle[k]
         final_makespan[k], final_sum_of_costs[k] = (makespan, cost) if success else (-1, -1)
+        final_throughput[k] = delivered_total / max(cycle[k], 1)
         if auto_reset:
             for cell in range(grid.shape[1]):
                 grid[k, cell] = OBSTACLE if walls[k, cell] else EMPTY
@@ -253,6 +297,9 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
                 grid[k, spawns[k, i]] = ROBOT
                 positions[k, i], acting[k, i], done[k, i] = spawns[k, i], True, False
                 moves[k, i], collisions[k, i], returns[k, i], delivered_cycle[k, i] = 0, 0, 0.0, 0
+                goals[k, i], deliveries[k, i], draws[k, i] = first_goals[k, i], 0, 0
+            if lifelong:  # draws.next_key
+                task_key[k] = mix(task_key[k] + GOLDEN)
             cycle[k], turn[k], arrived[k] = 0, 0, False
     if not obs.shape[0]:
         return 0
@@ -260,6 +307,9 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
         for i in range(n):
             here = positions[U(k), U(i)]
             position[U(k), U(i), 0], position[U(k), U(i), 1] = rc[U(here), 0], rc[U(here), 1]
+            if lifelong:
+                goal = goals[U(k), U(i)]
+                delivery_point[U(k), U(i), 0], delivery_point[U(k), U(i), 1] = rc[U(goal), 0], rc[U(goal), 1]
             if masks.shape[0]:
                 mask_one(walls, positions, deltas, k, i, masks, k, i)
     turn_only = obs.shape[1] != n

@@ -12,10 +12,9 @@ import numpy as np
 
 from warehouse_env.batch.observe import action_masks, encode, observation_shape
 from warehouse_env.batch.rules import Rules, State, play_cycle, play_turn, reset, row_col
-from warehouse_env.core import N_ACTIONS
 
-FINAL_ROBOT = ("return", "moves", "collisions", "delivered")
-"""The per-robot ``final_*`` infos, in the order of the state's returns, moves, collisions and done."""
+FINAL_ROBOT = ("return", "moves", "collisions", "delivered", "deliveries")
+"""The per-robot ``final_*`` infos, in the order of the state's returns, moves, collisions, done and deliveries."""
 
 
 class NumpyCalls:
@@ -42,7 +41,7 @@ class NumpyCalls:
         """A cycle (``actions`` int ``(K, N)``) or a turn (``(K,)``): 0, or 1 (an action not in 0..3), 2 (a cycle
         under way, for a cycle); nothing changed then."""
         state = self._state
-        if actions.size and not 0 <= actions.min() <= actions.max() < N_ACTIONS:
+        if actions.size and not 0 <= actions.min() <= actions.max() < self._rules.deltas.size:
             return 1
         if not turn and (state.turn != state.acting.argmax(axis=1)).any():
             return 2
@@ -67,20 +66,27 @@ class NumpyCalls:
                 infos["final_observation"][over], infos["final_action_mask"][over] = final.values()
             else:
                 infos["final_observation"][over] = final
-            for name, value in zip(FINAL_ROBOT, (state.returns, state.moves, state.collisions, state.done)):
+            for name, value in zip(FINAL_ROBOT, (state.returns, state.moves, state.collisions, state.done,
+                                                 state.deliveries)):
                 infos[f"final_{name}"][over] = value[over]
             success = state.done[over].all(axis=1)
             infos["final_success"][over] = success
             infos["final_cycles"][over] = state.cycle[over]
             infos["final_makespan"][over] = np.where(success, state.delivered_cycle[over].max(axis=1), -1)
             infos["final_sum_of_costs"][over] = np.where(success, state.moves[over].sum(axis=1), -1)
+            cycles = state.cycle[over]
+            infos["final_throughput"][over] = state.deliveries[over].sum(axis=1) / np.maximum(cycles, 1)
             reset(self._rules, state, over, rngs)
         self._update_infos(over)
 
     def _update_infos(self, reset: np.ndarray) -> None:
-        """Refresh the live infos; the delivery points only of warehouses ``reset`` (they change only there)."""
+        """Refresh the live infos; the delivery points only of warehouses ``reset`` (one-shot tasks change them only
+        there)."""
         infos, rules, state = self._infos, self._rules, self._state
-        infos["delivery_point"][reset] = row_col(rules, state.goals[reset])
+        if rules.config.lifelong:
+            row_col(rules, state.goals, out=infos["delivery_point"])
+        else:
+            infos["delivery_point"][reset] = row_col(rules, state.goals[reset])
         row_col(rules, state.positions, out=infos["position"])
         if "action_mask" in infos:
             masks = action_masks(rules, state, *self._every_robot)
@@ -98,7 +104,7 @@ class NumpyCalls:
         """Robot ``robots[j]`` of warehouse ``ks[j]``'s observation into ``out``, viewed as ``(len(ks), ...)``."""
         if isinstance(out, dict):
             mask = out["action_mask"]
-            mask.reshape(-1, N_ACTIONS)[:] = action_masks(self._rules, self._state, ks, robots)
+            mask.reshape(ks.size, -1)[:] = action_masks(self._rules, self._state, ks, robots)
             out = out["observation"]
         target = out.reshape(ks.size, *self._mode_shape) if out.dtype == self._mode_dtype else None
         if target is None:

@@ -36,7 +36,9 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.config import WarehouseConfig
-from warehouse_env.core import DELTAS, EMPTY, OBSTACLE, ROBOT, shortest_distances
+from warehouse_env.core import DELTAS, EMPTY, OBSTACLE, ROBOT, WAIT, shortest_distances
+from warehouse_env.draws import first_key, next_key, next_task
+from warehouse_env.geometry import region_cells
 from warehouse_env.layouts import random_map
 
 
@@ -53,7 +55,7 @@ class Rules:
     width: int
     """Padded columns, ``cols + 2 * pad``."""
     deltas: np.ndarray
-    """intp ``(4,)``: the flat padded offset of each action."""
+    """intp ``(actions,)``: the flat padded offset of each action (0 for the wait action)."""
     rewards: np.ndarray
     """float64 ``(3,)``: reward of a blocked move, a move, a delivery (indexed by ``free + delivered``)."""
     backend: Literal["numba", "numpy"]
@@ -77,7 +79,7 @@ def rules_of(config: WarehouseConfig, backend: Literal["numba", "numpy"] | None 
     width = config.cols + 2 * pad
     return Rules(
         config=config, rows=config.rows, cols=config.cols, n_robots=config.n_robots, pad=pad, width=width,
-        deltas=np.array([dr * width + dc for dr, dc in DELTAS], dtype=np.intp),
+        deltas=np.array([dr * width + dc for dr, dc in DELTAS] + [0] * config.wait_action, dtype=np.intp),
         rewards=np.array([config.reward_blocked, config.reward_move, config.reward_delivered]),
         backend=backend,
     )
@@ -88,12 +90,19 @@ class State:
     """The arrays of K warehouses (K = ``len(cycle)``); N robots each; cells are padded flat indices.
 
     Map (rewritten by :func:`reset` where ``random_maps`` draws maps):
-    ``walls`` bool ``(K, cells)`` obstacles and border; ``spawns``, ``goals``
-    intp ``(K, N)``; ``distances`` int32 ``(K, N, cells)`` shortest-path moves
-    to each robot's goal (None unless ``reward_closer``).
+    ``walls`` bool ``(K, cells)`` obstacles and border; ``spawns``,
+    ``first_goals`` (the map's delivery points) intp ``(K, N)``;
+    ``distances`` int32 ``(K, N, cells)`` shortest-path moves to each robot's
+    goal (None unless ``reward_closer``); ``tasks`` intp ``(K, T)``, the
+    lifelong task cells in increasing order, the first ``task_count[k]`` of
+    row k valid (``(K, 0)`` for one-shot tasks).
+
+    Lifelong stream: ``task_key`` uint64 ``(K,)``, ``draws`` int64 ``(K, N)``
+    (each robot's next draw number, :mod:`warehouse_env.draws`).
 
     Episode: ``grid`` int8 ``(K, cells)`` EMPTY / ROBOT / OBSTACLE (robots on
-    the grid; a removed robot is not); ``positions`` intp ``(K, N)``; ``done``
+    the grid; a removed robot is not); ``positions``, ``goals`` (the current
+    delivery points) intp ``(K, N)``; ``deliveries`` int64 ``(K, N)``; ``done``
     bool (delivered); ``acting`` bool (in the env's ``agents``: its episode
     has not ended); ``moves``, ``collisions`` int64, ``returns`` float64,
     ``delivered_cycle`` int64 (cycle of delivery, 0 before), all ``(K, N)``;
@@ -103,8 +112,14 @@ class State:
 
     walls: np.ndarray
     spawns: np.ndarray
-    goals: np.ndarray
+    first_goals: np.ndarray
     distances: np.ndarray | None
+    tasks: np.ndarray
+    task_count: np.ndarray
+    task_key: np.ndarray
+    draws: np.ndarray
+    goals: np.ndarray
+    deliveries: np.ndarray
     grid: np.ndarray
     positions: np.ndarray
     done: np.ndarray
@@ -129,10 +144,16 @@ def new_state(rules: Rules, num_envs: int) -> State:
 def empty_state(rules: Rules, num_envs: int) -> State:
     """The arrays of a :class:`State` of ``num_envs`` warehouses with no map loaded yet (:func:`new_state` loads it)."""
     k, n, cells = num_envs, rules.n_robots, rules.padded_cells
+    config = rules.config
+    tasks = 0 if not config.lifelong else len(config.task_cells) if config.task_cells is not None \
+        else config.rows * config.cols
     return State(
         walls=np.empty((k, cells), dtype=bool), spawns=np.empty((k, n), dtype=np.intp),
-        goals=np.empty((k, n), dtype=np.intp),
+        first_goals=np.empty((k, n), dtype=np.intp),
         distances=np.empty((k, n, cells), dtype=np.int32) if rules.config.reward_closer else None,
+        tasks=np.zeros((k, tasks), dtype=np.intp), task_count=np.zeros(k, dtype=np.int64),
+        task_key=np.zeros(k, dtype=np.uint64), draws=np.zeros((k, n), dtype=np.int64),
+        goals=np.empty((k, n), dtype=np.intp), deliveries=np.zeros((k, n), dtype=np.int64),
         grid=np.empty((k, cells), dtype=np.int8), positions=np.empty((k, n), dtype=np.intp),
         done=np.zeros((k, n), dtype=bool), acting=np.zeros((k, n), dtype=bool),
         moves=np.zeros((k, n), dtype=np.int64), collisions=np.zeros((k, n), dtype=np.int64),
@@ -161,7 +182,12 @@ def _load_map(rules: Rules, state: State, ks: np.ndarray, obstacles: np.ndarray,
     walls[p : p + rules.rows, p : p + rules.cols] = obstacles
     state.walls[ks] = walls.ravel()
     state.spawns[ks] = [padded_cell(rules, r, c) for r, c in spawns]
-    state.goals[ks] = [padded_cell(rules, r, c) for r, c in goals]
+    state.first_goals[ks] = [padded_cell(rules, r, c) for r, c in goals]
+    if rules.config.lifelong:
+        cells = rules.config.task_cells if rules.config.task_cells is not None else region_cells(obstacles, spawns[0])
+        tasks = np.sort(padded_cell(rules, *np.array(cells, dtype=np.intp).reshape(-1, 2).T))
+        state.tasks[ks, : tasks.size] = tasks
+        state.task_count[ks] = tasks.size
     if state.distances is not None:
         for i, goal in enumerate(goals):
             dist = np.full(walls.shape, -1, dtype=np.int32)
@@ -169,12 +195,15 @@ def _load_map(rules: Rules, state: State, ks: np.ndarray, obstacles: np.ndarray,
             state.distances[ks, i] = dist.ravel()
 
 
-def reset(rules: Rules, state: State, ks: np.ndarray, rngs: list | None) -> None:
+def reset(rules: Rules, state: State, ks: np.ndarray, rngs: list | None, seeded: bool = False) -> None:
     """Start a new episode in warehouses ``ks``: every robot on its spawn, counters zeroed.
 
     With ``random_maps``, warehouse k first draws a new map from ``rngs[k]``
     exactly as the envs do (:func:`warehouse_env.layouts.random_map` on the
     env's generator), so the draws match a parallel env using that generator.
+    With lifelong tasks the episode's task key is drawn from ``rngs[k]`` where
+    ``seeded`` (the generators were just seeded), else it follows from the
+    last one, as the envs do.
     """
     config = rules.config
     if config.random_maps is not None:
@@ -188,9 +217,12 @@ def reset(rules: Rules, state: State, ks: np.ndarray, rngs: list | None) -> None
     np.put_along_axis(grid, spawns, ROBOT, axis=1)
     state.grid[ks] = grid
     state.positions[ks] = spawns
+    state.goals[ks] = state.first_goals[ks]
     state.acting[ks] = True
+    if config.lifelong:
+        state.task_key[ks] = [first_key(rngs[k]) if seeded else next_key(int(state.task_key[k])) for k in ks.tolist()]
     for counter in (state.done, state.moves, state.collisions, state.returns, state.delivered_cycle,
-                    state.cycle, state.turn, state.arrived):
+                    state.cycle, state.turn, state.arrived, state.deliveries, state.draws):
         counter[ks] = 0
 
 
@@ -199,9 +231,11 @@ def move(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, actions
 
     The core's move, batched: a move off the grid or into an obstacle or a
     robot is blocked (the robot stays, a collision is counted, reward
-    ``reward_blocked``); a move onto the robot's goal delivers (done; the
-    robot stays on the cell unless ``finished="remove"``); the shaping term
-    ``reward_closer * (d_before - d_after)`` is added to unblocked moves.
+    ``reward_blocked``); the wait action stays put, never blocked; a move
+    onto the robot's goal delivers (done; the robot stays on the cell unless
+    ``finished="remove"``; with lifelong tasks, not done: it draws its next
+    goal); the shaping term ``reward_closer * (d_before - d_after)`` is added
+    to unblocked moves.
     ``ks`` must not repeat; the robots must be acting and not done (so on the
     grid); the caller checks the actions.
     """
@@ -212,7 +246,12 @@ def move(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, actions
     there = here + rules.deltas[actions]
     base = ks * cells
     free = grid[base + there] == EMPTY
-    delivered = free & (there == state.goals.reshape(-1)[robot])
+    if rules.config.wait_action:
+        waiting = actions == WAIT
+        free |= waiting
+        delivered = free & ~waiting & (there == state.goals.reshape(-1)[robot])
+    else:
+        delivered = free & (there == state.goals.reshape(-1)[robot])
     rewards = rules.rewards[free.view(np.int8) + delivered]
     target = np.where(free, there, here)
     grid[base + here] = EMPTY
@@ -223,11 +262,23 @@ def move(rules: Rules, state: State, ks: np.ndarray, robots: np.ndarray, actions
         rewards += np.where(free, rules.config.reward_closer * (dist[robot * cells + here] - dist[robot * cells + target]), 0.0)
     state.moves.reshape(-1)[robot] += 1
     state.collisions.reshape(-1)[robot] += ~free
+    state.deliveries.reshape(-1)[robot] += delivered
+    state.returns.reshape(-1)[robot] += rewards
+    if rules.config.lifelong:
+        _next_tasks(state, ks[delivered], robots[delivered])
+        return rewards
     state.done.reshape(-1)[robot] = delivered
     state.delivered_cycle.reshape(-1)[robot] = delivered * (state.cycle[ks] + 1)
     state.arrived[ks] |= delivered
-    state.returns.reshape(-1)[robot] += rewards
     return rewards
+
+
+def _next_tasks(state: State, ks: np.ndarray, robots: np.ndarray) -> None:
+    """Robot ``robots[j]`` of warehouse ``ks[j]`` delivered: its next goal (:func:`warehouse_env.draws.next_task`)."""
+    for k, i in zip(ks.tolist(), robots.tolist()):
+        tasks = state.tasks[k, : state.task_count[k]].tolist()
+        state.goals[k, i], state.draws[k, i] = next_task(int(state.task_key[k]), i, int(state.draws[k, i]), tasks,
+                                                         state.goals[k].tolist())
 
 
 def play_cycle(rules: Rules, state: State, actions: np.ndarray, rewards: np.ndarray, terminations: np.ndarray,

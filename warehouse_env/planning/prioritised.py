@@ -139,7 +139,7 @@ def _plan_one(problem: Problem, i: int, planned: dict, entries: dict):
         world.place(positions, done)
         occupied, here = world.cells, positions[local]
         for action in range(N_ACTIONS):
-            (r, cc), outcome, reward = layout.outcome(local, here, action, occupied)
+            (r, cc), outcome, reward = layout.outcome(local, here, action, occupied, layout.goals[local])
             new_cell = r * cols + cc
             delivered = outcome == DELIVERED
             cost = problem.cost(-reward) + (problem.bonus if delivered else 0)

@@ -44,6 +44,11 @@ class Problem:
                 "the planners need a fixed map, but random_maps draws a new map at every reset; "
                 "plan WarehouseConfig.random(rows, cols, n_robots, seed=...) instead"
             )
+        if config.lifelong:
+            raise ValueError("the planners plan one-shot tasks (every robot delivers once); for tasks='lifelong' "
+                             "use the lifelong baseline of warehouse_env.planning, or plan with tasks='one-shot'")
+        if config.wait_action:
+            raise ValueError("the planners plan the report's four moves; plan the config with wait_action=False")
         rm, rb, rd, rc = config.reward_move, config.reward_blocked, config.reward_delivered, config.reward_closer
         if rm > 0 or rb > 0 or rd < rm or rc < 0:
             raise ValueError(

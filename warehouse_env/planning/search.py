@@ -99,7 +99,7 @@ def _astar(problem: Problem, budget: int, *, timed: bool, ceiling, weight: float
         start_cell, dist_i = cells[i], problem.distances(mask)[i]
         same_turn, same_t = next_mover(problem.flags(mask), i)
         for action in range(N_ACTIONS):
-            (r, c), outcome, reward = layout.outcome(i, here, action, occupied)
+            (r, c), outcome, reward = layout.outcome(i, here, action, occupied, layout.goals[i])
             cell = r * cols + c
             new_code = code + (cell - start_cell) * weights[i]
             new_g = g + problem.cost(-reward)
