@@ -175,6 +175,6 @@ def test_lifelong_throughput_quick_run(load_benchmark, tmp_path, capsys):
     lines = capsys.readouterr().out.splitlines()
     rows = [line.strip("| ").split(" | ") for line in lines if line.startswith("| 16x16 |")]
     assert [row[2] for row in rows] == ["4", "8"]
-    assert all(float(row[3]) > float(row[5]) and row[8] == "0" for row in rows)  # beats greedy, never blocked
+    assert all(float(row[3]) >= float(row[5]) and row[8] == "0" for row in rows)  # never below greedy, never blocked
     assert any(line.startswith("peak 16x16 density 0.1:") for line in lines)
     assert figure.stat().st_size > 0

@@ -11,8 +11,8 @@ import pytest
 
 import warehouse_env
 from warehouse_env import WarehouseConfig
+from warehouse_env.core import WAIT
 from warehouse_env.planning import LifelongPlanner, first_priorities, play_lifelong
-from warehouse_env.planning.lifelong import WAIT
 
 RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
 LIFELONG = {"tasks": "lifelong", "wait_action": True, "observation": "channels"}
@@ -30,7 +30,7 @@ E . . . . . . . . F
 
 
 def crowded(seed: int, **fields) -> WarehouseConfig:
-    return WarehouseConfig.random(12, 12, 36, 0.1, seed=seed, max_cycles=128, **LIFELONG, **fields)
+    return WarehouseConfig.random(12, 12, 36, 0.1, seed=seed, max_cycles=128, **{**LIFELONG, **fields})
 
 
 def plan(obstacles, positions, goals, priorities=None):
@@ -121,7 +121,7 @@ def test_throughput_is_the_envs_deliveries_per_cycle():
     ({"wait_action": False}, "needs tasks='lifelong' and wait_action=True"),
 ])
 def test_configs_it_cannot_play_are_refused(fields, message):
-    config = crowded(0, **{k: v for k, v in fields.items()})
+    config = crowded(0, **fields)
     with pytest.raises(ValueError, match=message):
         play_lifelong(config)
 

@@ -54,7 +54,7 @@ ignores time below that cost, and searches over (state, cycle) only when no
 plan that delivers every robot is cheaper.
 """
 
-from warehouse_env.planning.lifelong import WAIT, LifelongPlanner, first_priorities
+from warehouse_env.planning.lifelong import LifelongPlanner, first_priorities
 from warehouse_env.planning.plan import KINDS, LIFELONG_POLICIES, Plan, play_lifelong, replay
 from warehouse_env.planning.planners import (
     DEFAULT_MAX_NODES,
@@ -66,7 +66,7 @@ from warehouse_env.planning.planners import (
 )
 
 __all__ = [
-    "DEFAULT_MAX_NODES", "FEASIBLE_MAX_NODES", "GREEDY_WEIGHT", "KINDS", "LIFELONG_POLICIES", "WAIT",
+    "DEFAULT_MAX_NODES", "FEASIBLE_MAX_NODES", "GREEDY_WEIGHT", "KINDS", "LIFELONG_POLICIES",
     "LifelongPlanner", "Plan", "feasible_plan", "first_priorities", "optimal_plan", "play_lifelong", "replay",
     "upper_bound",
 ]

@@ -43,11 +43,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from warehouse_env.core import Cell, open_moves, shortest_distances
-from warehouse_env.geometry import DELTAS
-
-WAIT = 4
-"""The wait action of the env's ``wait_action=True`` configs."""
+from warehouse_env.core import DELTAS, WAIT, Cell, open_moves, shortest_distances
 
 _KEPT_EMPTY = -1
 """The holder of a cell kept empty for this cycle (a robot was pushed out of it)."""
