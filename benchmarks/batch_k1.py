@@ -8,12 +8,14 @@ ratio to the first row:
 
 * ``core play_turn``: :meth:`warehouse_env.core.Warehouse.play_turn`, the K = 1
   core the AEC env drives (plain Python on lists and one int8 array);
-* ``batch play_turn, numba``: :func:`warehouse_env.batch.play_turn` at K = 1,
-  the compiled kernel through its Python wrapper;
+* ``batch kernel, one turn``: :func:`warehouse_env.batch.kernels.step` at
+  K = 1 playing one turn, without observations or infos: the compiled rules
+  and numba's dispatch of the state, parameters and outputs (NamedTuples);
 * ``batch kernel interpreted``: the same kernel's Python source
   (``kernels.step.py_func``, what a "write the rules once in numba's subset,
   interpret them at K = 1" design would run) at K = 1;
-* ``batch play_turn, numpy``: the numpy backend at K = 1;
+* ``vector_env step_turn``: a whole ``vector_env(num_envs=1).step_turn``
+  (``copy=False``), the observation and infos included;
 * ``env() step``: a whole AEC ``step`` + ``last`` (with the observation), for scale.
 
 A finished episode resets (its cost is included in every row).
@@ -24,10 +26,10 @@ Run: ``python benchmarks/batch_k1.py [--turns N] [--repeats R]``.
 from __future__ import annotations
 
 import argparse
+import functools
 import random
 import sys
 import time
-from importlib.util import find_spec
 
 import numpy as np
 
@@ -64,35 +66,26 @@ def main(argv: list[str] | None = None) -> int:
             world.reset()
 
     rows.append(("core play_turn", per_turn(core_turn, args.turns, args.repeats)))
-    backends = ("numba", "numpy") if find_spec("numba") is not None else ("numpy",)
-    for backend in backends:
-        rules = batch.rules_of(config, backend)
-        state = batch.new_state(rules, 1)
-        batch.reset(rules, state, np.arange(1), None)
-        out = (np.zeros((1, 4)), np.zeros((1, 4), dtype=bool), np.zeros((1, 4), dtype=bool))
-        column = [np.array([a]) for a in actions]
+    from warehouse_env.batch import compiled, kernels
 
-        def batch_turn(k, rules=rules, state=state, out=out, column=column):
-            over = batch.play_turn(rules, state, column[k & 4095], *out)
-            if over.size:
-                batch.reset(rules, state, over, None)
+    params = compiled.params_of(config)
+    state = batch.new_state(batch.rules_of(config), 1)
+    everyone = np.arange(1)
+    kernels.reset(everyone, state, False)
+    outputs, finals = compiled.bare(state, params)
+    column = [np.array([[a]], dtype=np.intp) for a in actions]
 
-        batch_turn(0)
-        rows.append((f"batch play_turn, {backend}", per_turn(batch_turn, args.turns, args.repeats)))
-        if backend == "numba":
-            from warehouse_env.batch import kernels
+    def kernel_turn(k, step=kernels.step):
+        step(everyone, 2, True, column[k & 4095], state, params, outputs, finals)
 
-            def interpreted(k, rules=rules, state=state, out=out, column=column):
-                original = kernels.step
-                kernels.step = original.py_func
-                try:
-                    over = batch.play_turn(rules, state, column[k & 4095], *out)
-                finally:
-                    kernels.step = original
-                if over.size:
-                    batch.reset(rules, state, over, None)
-
-            rows.append(("batch kernel interpreted", per_turn(interpreted, max(args.turns // 10, 1), args.repeats)))
+    kernel_turn(0)
+    rows.append(("batch kernel, one turn", per_turn(kernel_turn, args.turns, args.repeats)))
+    interpreted = functools.partial(kernel_turn, step=kernels.step.py_func)
+    rows.append(("batch kernel interpreted", per_turn(interpreted, max(args.turns // 10, 1), args.repeats)))
+    vec = warehouse_env.vector_env(config, num_envs=1, seed=0, copy=False)
+    vec.reset()
+    turns = [np.array([a]) for a in actions]
+    rows.append(("vector_env step_turn", per_turn(lambda k: vec.step_turn(turns[k & 4095]), args.turns, args.repeats)))
 
     env.reset(seed=0)
 

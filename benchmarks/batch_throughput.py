@@ -6,11 +6,10 @@ random solvable maps of 32x32 with 16 robots and 64x64 with 64
 report's observation (``"paper"``), random actions, auto-reset included.
 For each size the AEC env (``warehouse_env.env()``, one robot-step per
 non-None ``step``) is measured first, then for K = 1, 64, 1024 and 8192
-warehouses, each with both backends (``numpy``; ``numba``, the compiled
-kernels, where numba is installed):
+warehouses:
 
-* ``core``: the batch core alone (``batch.play_cycle`` and ``batch.reset`` of
-  finished warehouses): no observations, no infos;
+* ``core``: the compiled rules alone (``kernels.step`` playing cycles, with
+  the kernel's auto-reset): no observations, no infos;
 * ``vector``: ``vector_env(...).step``: every robot's observation built every
   cycle, plus the infos.
 
@@ -26,7 +25,7 @@ First, the start-up: a fresh process imports ``warehouse_env`` and makes its
 first ``reset``, ``step`` and ``step_turn`` with the report's observation, then
 with the other two modes and the action mask (so every kernel has run), with a
 cold numba cache (an empty ``NUMBA_CACHE_DIR``: compilation), then again (the
-cache on disk), and with the numpy backend; wall-clock seconds, CPU in brackets.
+cache on disk); wall-clock seconds, CPU in brackets.
 
 Then the peers, measured in the same run, each in its own virtual environment
 (created on first use under ``.bench_venvs/`` by ``benchmarks/env_throughput.py``'s
@@ -41,8 +40,8 @@ Then the peers, measured in the same run, each in its own virtual environment
   K up to ``--peer-max-k``; its compile time is printed apart, not in the rate (the CPU time
   of a process counts all its threads, XLA's too).
 
-The last table gives, per size and K, the ``vector`` rate of the last backend
-(numba where installed) and its ratios to POGEMA and to jumanji, and what limits
+The last table gives, per size and K, the ``vector`` rate and its ratios to
+POGEMA and to jumanji, and what limits
 it: ``obs GB/s`` (the observation bytes that rate writes) beside ``fill GB/s``,
 the rate at which ``ndarray.fill`` writes a buffer as big as one cycle's
 observations (the memory's write speed at that size), and ``obs share``, the
@@ -54,13 +53,19 @@ themselves, no copies), the simulator's raw speed.
 
 ``--copy-cost`` measures only what ``copy=True`` (the default: every returned
 array copied) costs against ``copy=False``, at K = 1024 on 10x10x4 with the
-report's observation and with ``"channels"``, each backend (``COPY_COST``):
+report's observation and with ``"channels"`` (``COPY_COST``):
 both settings in turn, ``--rounds`` times each (best of each), their ratio,
 and the bytes a call returns (``copy=True`` copies them all but the rows of
 the ``final_*`` infos that are not valid, which it returns zeroed).
 
+``--tasks-cost`` measures only what lifelong tasks cost against one-shot
+tasks (``TASKS_COST``: K = 1024 on 10x10x4, the ``"channels"`` observation,
+random actions, with and without the wait action), the settings in turn,
+``--rounds`` times each (best of each), and the goal: lifelong at least
+0.8x one-shot.
+
 Run: ``python benchmarks/batch_throughput.py [--seconds S] [--quick] [--max-gb G] [--skip-peers]
-[--peer-max-k K] [--mode M] [--copy-cost [--rounds R]]``.
+[--peer-max-k K] [--mode M] [--copy-cost | --tasks-cost [--rounds R]]``.
 """
 
 from __future__ import annotations
@@ -72,7 +77,6 @@ import subprocess
 import sys
 import tempfile
 import time
-from importlib.util import find_spec
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -92,7 +96,6 @@ SIZES = {
     "64x64x64": lambda: WarehouseConfig.random(64, 64, 64, 0.1, seed=0),
 }
 BATCHES = (1, 64, 1024, 8192)
-BACKENDS = ("numpy", "numba") if find_spec("numba") is not None else ("numpy",)
 JUMANJI = {
     "10x10x4": {"shelf_rows": 1, "column_height": 7, "shelf_columns": 3, "num_agents": 4, "request_queue_size": 4},
     "32x32x16": {"shelf_rows": 3, "column_height": 9, "shelf_columns": 11, "num_agents": 16,
@@ -108,12 +111,15 @@ GOAL = ("10x10x4", 1024, 250.0)
 """The goal: at K = 1024 on 10x10x4, ``vector`` at least 250x POGEMA native."""
 COPY_COST = ("10x10x4", 1024, ("paper", "channels"))
 """Where ``--copy-cost`` measures ``copy=True`` against ``copy=False``: size, K, observation modes."""
+TASKS_COST = ("10x10x4", 1024, "channels", 0.8)
+"""Where ``--tasks-cost`` measures lifelong against one-shot tasks: size, K, observation mode, and the goal
+(lifelong's rate at least this share of one-shot's)."""
 START = """
 import time
 import numpy as np
 import warehouse_env
 for mode in ("paper", "channels", "local"):
-    vec = warehouse_env.vector_env(num_envs=2, seed=0, backend="{backend}", observation=mode, action_mask=mode != "paper")
+    vec = warehouse_env.vector_env(num_envs=2, seed=0, observation=mode, action_mask=mode != "paper")
     vec.reset()
     vec.step(np.zeros((2, 4), dtype=np.int64))
     vec.step_turn(np.zeros(2, dtype=np.int64))
@@ -156,9 +162,9 @@ def action_pool(num_envs: int, n_robots: int) -> np.ndarray:
     return np.random.default_rng(0).integers(0, 4, (8, num_envs, n_robots), dtype=np.int8)
 
 
-def start_seconds(backend: str, cache: str) -> str:
-    """A fresh process's start with ``backend`` and numba's cache in ``cache``: report's mode, then every mode."""
-    code = START.format(backend=backend, start=time.perf_counter())  # perf_counter counts from boot on Linux
+def start_seconds(cache: str) -> str:
+    """A fresh process's start with numba's cache in ``cache``: report's mode, then every mode."""
+    code = START.format(start=time.perf_counter())  # perf_counter counts from boot on Linux
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
     out = subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True, text=True).stdout
     (wall, cpu), _, (all_wall, all_cpu) = (map(float, line.split()) for line in out.split("\n")[:3])
@@ -166,30 +172,27 @@ def start_seconds(backend: str, cache: str) -> str:
 
 
 def start_up() -> None:
-    """Print the start-up times: numba with a cold cache, then cached, and numpy."""
+    """Print the start-up times: numba with a cold cache, then cached."""
     print("start (import, first reset/step/step_turn: report's mode / all modes, wall s (CPU s)):")
     with tempfile.TemporaryDirectory() as cache:
-        if "numba" in BACKENDS:
-            print(f"  numba, cold cache  {start_seconds('numba', cache)}")
-            print(f"  numba, cached      {start_seconds('numba', cache)}")
-        print(f"  numpy              {start_seconds('numpy', cache)}")
+        print(f"  numba, cold cache  {start_seconds(cache)}")
+        print(f"  numba, cached      {start_seconds(cache)}")
 
 
-def core_rate(config: WarehouseConfig, num_envs: int, seconds: float, backend: str) -> float:
-    """The batch core alone: cycles and auto-resets, no observations."""
-    rules = batch.rules_of(config, backend)
-    state = batch.new_state(rules, num_envs)
+def core_rate(config: WarehouseConfig, num_envs: int, seconds: float) -> float:
+    """The compiled rules alone: cycles and the kernel's auto-resets, no observations."""
+    from warehouse_env.batch import compiled, kernels
+
+    params = compiled.params_of(config)
+    state = batch.new_state(batch.rules_of(config), num_envs)
     everyone = np.arange(num_envs)
-    batch.reset(rules, state, everyone, None)
-    rewards = np.zeros((num_envs, config.n_robots))
-    flags = np.zeros((2, num_envs, config.n_robots), dtype=bool)
-    pool = action_pool(num_envs, config.n_robots)
+    kernels.reset(everyone, state, False)
+    outputs, finals = compiled.bare(state, params)
+    pool = action_pool(num_envs, config.n_robots).astype(np.intp)
 
     def cycle(j: int) -> int:
         moving = int((state.acting & ~state.done).sum())
-        over = batch.play_cycle(rules, state, pool[j % 8], rewards, *flags)
-        if over.size:
-            batch.reset(rules, state, over, None)
+        kernels.step(everyone, 1, True, pool[j % 8], state, params, outputs, finals)
         return moving
 
     return timed(cycle, int, seconds)
@@ -240,13 +243,13 @@ def fill_gbps(nbytes: int, seconds: float) -> float:
     return timed(lambda j: buffer.fill(j & 1), lambda _: nbytes, seconds) / 1e9
 
 
-def peer_table(rows: list[dict], backend: str) -> list[str]:
+def peer_table(rows: list[dict]) -> list[str]:
     """The last table: ``vector`` against the peers, and its observation traffic against the memory's speed.
 
     Each row has ``size``, ``num_envs``, ``vector`` (rate), ``obs_bytes`` (per robot-step), ``fill``
     (GB/s), ``pogema`` (rate or None) and ``jumanji`` (the worker's result or None).
     """
-    lines = [f"{'size':>9} {'K':>5} {f'vector {backend}':>14} {'POGEMA':>10} {'x POGEMA':>9} {'jumanji':>10} "
+    lines = [f"{'size':>9} {'K':>5} {'vector':>14} {'POGEMA':>10} {'x POGEMA':>9} {'jumanji':>10} "
              f"{'x jumanji':>9} {'compile s':>9} {'obs GB/s':>8} {'fill GB/s':>9} {'obs share':>9}"]
     for row in rows:
         pogema, jumanji, vector = row["pogema"], row["jumanji"], row["vector"]
@@ -276,7 +279,7 @@ def measure_all(sizes: list[str], batches: tuple[int, ...], seconds: float, max_
     table (peers where ``workers``)."""
     rows = []
     start_up()
-    columns = "".join(f" {f'{part} {backend}':>19}" for part in ("core", "vector") for backend in BACKENDS)
+    columns = "".join(f" {part:>19}" for part in ("core", "vector"))
     print(f"{'size':>9} {'K':>5} {'bytes/env':>10} {'obs B/step':>10}{columns} {'obs GB/s':>8}")
     for size in sizes:
         config = SIZES[size]()
@@ -284,20 +287,17 @@ def measure_all(sizes: list[str], batches: tuple[int, ...], seconds: float, max_
         print(f"{size:>9} {'AEC':>5} {'':>10} {'':>10} {aec:>14,.0f}  (the 1.0x of this size)")
         pogema = pogema_rate(workers, size, seconds) if workers else None
         for num_envs in batches:
-            vecs = [warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=b, observation=mode,
-                                             copy=False) for b in BACKENDS]
-            vec = vecs[0]
+            vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=0, observation=mode, copy=False)
             need = vec.nbytes_per_env * num_envs / 1e9
             if need > max_gb:
                 print(f"{size:>9} {num_envs:>5} {vec.nbytes_per_env:>10,} skipped: needs {need:.1f} GB > --max-gb")
                 continue
             obs_bytes = int(np.prod(vec.observation_shape)) * vec.observation_dtype.itemsize
-            rates = [core_rate(config, num_envs, seconds, b) for b in BACKENDS]
-            rates += [vector_rate(v, seconds) for v in vecs]
+            rates = [core_rate(config, num_envs, seconds), vector_rate(vec, seconds)]
             cells = "".join(f" {rate:>11,.0f} {rate / aec:>6.2f}x" for rate in rates)
             print(f"{size:>9} {num_envs:>5} {vec.nbytes_per_env:>10,} {obs_bytes:>10,}{cells} "
                   f"{rates[-1] * obs_bytes / 1e9:>8.2f}")
-            del vec, vecs
+            del vec
             jumanji = jumanji_result(workers, size, num_envs, seconds) if workers and num_envs <= peer_max_k else None
             rows.append({"size": size, "num_envs": num_envs, "vector": rates[-1], "obs_bytes": obs_bytes,
                          "fill": fill_gbps(obs_bytes * num_envs * config.n_robots, seconds / 4),
@@ -318,17 +318,41 @@ def copy_cost_table(seconds: float, rounds: int) -> list[str]:
     config = SIZES[size]()
     lines = [f"copy cost: vector_env(...).step at K = {num_envs} on {size}, robot-steps per CPU second "
              f"(best of {rounds}, the two settings in turn)",
-             f"{'mode':>9} {'backend':>7} {'copy=False':>12} {'copy=True':>12} {'True/False':>10} {'returned KB/call':>16}"]
+             f"{'mode':>9} {'copy=False':>12} {'copy=True':>12} {'True/False':>10} {'returned KB/call':>16}"]
     for mode in modes:
-        for backend in BACKENDS:
-            vecs = {copy: warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=backend,
-                                                   observation=mode, copy=copy) for copy in (False, True)}
-            best = dict.fromkeys(vecs, 0.0)
-            for _ in range(rounds):
-                for copy, vec in vecs.items():
-                    best[copy] = max(best[copy], vector_rate(vec, seconds))
-            lines.append(f"{mode:>9} {backend:>7} {best[False]:>12,.0f} {best[True]:>12,.0f} "
-                         f"{best[True] / best[False]:>9.2f}x {returned_bytes(vecs[True]) / 1e3:>16,.0f}")
+        vecs = {copy: warehouse_env.vector_env(config, num_envs=num_envs, seed=0, observation=mode, copy=copy)
+                for copy in (False, True)}
+        best = best_of(vecs, seconds, rounds)
+        lines.append(f"{mode:>9} {best[False]:>12,.0f} {best[True]:>12,.0f} "
+                     f"{best[True] / best[False]:>9.2f}x {returned_bytes(vecs[True]) / 1e3:>16,.0f}")
+    return lines
+
+
+def best_of(vecs: dict, seconds: float, rounds: int) -> dict:
+    """The best ``vector`` rate of each simulator of ``vecs``, measured in turn ``rounds`` times."""
+    best = dict.fromkeys(vecs, 0.0)
+    for _ in range(rounds):
+        for key, vec in vecs.items():
+            best[key] = max(best[key], vector_rate(vec, seconds))
+    return best
+
+
+def tasks_cost_table(seconds: float, rounds: int) -> list[str]:
+    """``vector`` with one-shot and lifelong tasks at ``TASKS_COST`` (with and without the wait action), measured
+    in turn ``rounds`` times (the best of each); the ratios to one-shot and the goal."""
+    size, num_envs, mode, goal = TASKS_COST
+    config = SIZES[size]()
+    settings = {(tasks, wait): warehouse_env.vector_env(config, num_envs=num_envs, seed=0, observation=mode,
+                                                        copy=False, tasks=tasks, wait_action=wait)
+                for tasks in ("one-shot", "lifelong") for wait in (False, True)}
+    best = best_of(settings, seconds, rounds)
+    lines = [f"tasks cost: vector_env(..., copy=False).step at K = {num_envs} on {size}, observation {mode!r}, "
+             f"robot-steps per CPU second (best of {rounds}, the settings in turn)",
+             f"{'tasks':>9} {'wait':>5} {'rate':>12} {'x one-shot':>10}"]
+    for (tasks, wait), rate in best.items():
+        lines.append(f"{tasks:>9} {wait!s:>5} {rate:>12,.0f} {rate / best['one-shot', wait]:>9.2f}x")
+    ratio = min(best["lifelong", wait] / best["one-shot", wait] for wait in (False, True))
+    lines.append(f"goal: lifelong / one-shot >= {goal}: {'PASS' if ratio >= goal else 'FAIL'} ({ratio:.2f}x)")
     return lines
 
 
@@ -344,8 +368,10 @@ def main(argv: list[str] | None = None) -> None:
                         help="observation mode of the vector figures (default paper, the report's)")
     parser.add_argument("--copy-cost", action="store_true", help="only the cost of copy=True against copy=False "
                         "at K = 1024 on 10x10x4 (paper and channels observations)")
-    parser.add_argument("--rounds", type=int, default=3, help="--copy-cost: measurements of each setting, in "
-                        "turn (default 3, the best counts)")
+    parser.add_argument("--tasks-cost", action="store_true", help="only the cost of lifelong tasks against "
+                        "one-shot ones at K = 1024 on 10x10x4 (channels observation)")
+    parser.add_argument("--rounds", type=int, default=3, help="--copy-cost, --tasks-cost: measurements of each "
+                        "setting, in turn (default 3, the best counts)")
     args = parser.parse_args(argv)
     seconds = args.seconds if args.seconds is not None else 0.3 if args.quick else 1.0
     if seconds <= 0 or args.max_gb <= 0 or args.peer_max_k < 1 or args.rounds < 1:
@@ -353,12 +379,15 @@ def main(argv: list[str] | None = None) -> None:
     if args.copy_cost:
         print("\n".join(copy_cost_table(seconds, args.rounds)))
         return
+    if args.tasks_cost:
+        print("\n".join(tasks_cost_table(seconds, args.rounds)))
+        return
     sizes = ["10x10x4"] if args.quick else list(SIZES)
     batches = BATCHES[:3] if args.quick else BATCHES
     with peer_workers(args.skip_peers) as workers:
         rows = measure_all(sizes, batches, seconds, args.max_gb, args.peer_max_k, workers, args.mode)
     print()
-    print("\n".join(peer_table(rows, BACKENDS[-1])))
+    print("\n".join(peer_table(rows)))
     print(goal_line(rows))
 
 

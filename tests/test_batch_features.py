@@ -1,4 +1,5 @@
-"""The batch core's policy features: the same from the batch state, from ``"channels"`` observations and on both backends."""
+"""The batch core's policy features: the same from the batch state, from ``"channels"`` observations and with both of
+the features' backends (numba kernels and plain numpy)."""
 
 import numpy as np
 import pytest
@@ -12,9 +13,9 @@ BACKENDS = ["numpy", pytest.param("numba", marks=pytest.mark.skipif(
     __import__("importlib").util.find_spec("numba") is None, reason="numba not installed"))]
 
 
-def played(config: WarehouseConfig, backend: str, cycles: int = 25, num_envs: int = 12):
+def played(config: WarehouseConfig, cycles: int = 25, num_envs: int = 12):
     """Yield ``(boards, ks, robots, observations)`` of the live robots after each random cycle."""
-    vector = warehouse_env.vector_env(config, num_envs=num_envs, seed=0, backend=backend)
+    vector = warehouse_env.vector_env(config, num_envs=num_envs, seed=0)
     obs, _ = vector.reset()
     live = np.ones((num_envs, config.n_robots), dtype=bool)
     rng = np.random.default_rng(1)
@@ -36,7 +37,7 @@ CONFIGS = [
 @pytest.mark.parametrize("config", CONFIGS, ids=["8x8x4-park", "5x9x6-remove"])
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_features_from_the_state_equal_those_from_the_observations_and_numpy_s(config, backend):
-    for boards, ks, robots, obs in played(config, backend):
+    for boards, ks, robots, obs in played(config):
         ones = np.arange(ks.size), np.zeros(ks.size, dtype=np.intp)
         decoded = F.boards_from_channels(obs, backend)
         plain = F.Boards(*(np.copy(a) for a in (boards.grid, boards.positions, boards.goals)), boards.rows,

@@ -121,12 +121,24 @@ def test_batch_throughput_copy_cost_measures_both_settings_side_by_side(batch_be
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("copy cost: vector_env(...).step at K = 2 on 10x10x4")
     rows = [line.split() for line in lines[2:]]
-    assert [row[:2] for row in rows] == [[mode, b] for mode in ("paper", "channels") for b in batch_bench.BACKENDS]
+    assert [row[0] for row in rows] == ["paper", "channels"]
     for row in rows:
-        without, with_copy = (float(cell.replace(",", "")) for cell in row[2:4])
-        assert row[4].endswith("x") and float(row[4][:-1]) == pytest.approx(with_copy / without, abs=0.006)
-    kilobytes = {row[0]: int(row[5].replace(",", "")) for row in rows}
+        without, with_copy = (float(cell.replace(",", "")) for cell in row[1:3])
+        assert row[3].endswith("x") and float(row[3][:-1]) == pytest.approx(with_copy / without, abs=0.006)
+    kilobytes = {row[0]: int(row[4].replace(",", "")) for row in rows}
     assert kilobytes["channels"] > kilobytes["paper"] > 0  # four float32 planes against one int8 grid
+
+
+def test_batch_throughput_tasks_cost_compares_lifelong_with_one_shot(batch_bench, monkeypatch, capsys):
+    monkeypatch.setattr(batch_bench, "TASKS_COST", ("10x10x4", 2, "channels", 0.8))
+    batch_bench.main(["--tasks-cost", "--seconds", "0.02", "--rounds", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    rows = [line.split() for line in lines[2:-1]]
+    assert [row[:2] for row in rows] == [["one-shot", "False"], ["one-shot", "True"], ["lifelong", "False"],
+                                         ["lifelong", "True"]]
+    rates = {(row[0], row[1]): float(row[2].replace(",", "")) for row in rows}
+    ratio = min(rates["lifelong", w] / rates["one-shot", w] for w in ("False", "True"))
+    assert lines[-1].startswith("goal: lifelong / one-shot >= 0.8: ") and lines[-1].endswith(f"({ratio:.2f}x)")
 
 
 def test_batch_throughput_ratios_and_goal_follow_the_rates(batch_bench):
@@ -135,7 +147,7 @@ def test_batch_throughput_ratios_and_goal_follow_the_rates(batch_bench):
              "pogema": 1e5, "jumanji": jumanji},
             {"size": "10x10x4", "num_envs": 8192, "vector": 3e7, "obs_bytes": 100, "fill": 6.0,
              "pogema": 1e5, "jumanji": None}]
-    header, first, second = (line.split() for line in batch_bench.peer_table(rows, "numba"))
+    header, first, second = (line.split() for line in batch_bench.peer_table(rows))
     assert first == ["10x10x4", "1024", "20,000,000", "100,000", "200.0x", "100,000", "200.0x", "9.5", "2.00",
                      "8.00", "25%"]
     assert second[5:8] == ["-"] * 3 and second[4] == "300.0x"

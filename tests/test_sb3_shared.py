@@ -430,27 +430,10 @@ def test_cli_train_and_evaluate_write_the_common_csv(tmp_path):
     assert [r["agent"] for r in greedy] == ["robot_0", "robot_0"]
 
 
-def test_both_backends_give_the_same_slots():
-    pytest.importorskip("numba")
-    config = WarehouseConfig.random(6, 7, 3, 0.2, seed=0, random_maps=0.2, max_cycles=9, finished="remove")
-
-    def rollout(backend):
-        venv = SharedPolicyVecEnv(config, 4, seed=2, distances="shelves+robots", potential=DeliveryPotential(0.5),
-                                  masks=True, backend=backend)
-        rng = np.random.default_rng(0)
-        seen = [venv.reset(), venv.action_masks()]
-        for _ in range(30):
-            obs, rewards, dones, infos = venv.step(rng.integers(0, 4, venv.num_envs))
-            seen += [obs, rewards, dones, venv.action_masks()]
-            seen += [info["terminal_observation"] for info in infos if "terminal_observation" in info]
-        return seen
-
-    for a, b in zip(rollout("numba"), rollout("numpy"), strict=True):
-        np.testing.assert_array_equal(a, b)
-
-
 def test_learners_leave_no_sb3_folder_in_the_temporary_directory(tmp_path, monkeypatch):
     import tempfile
+
+    import torch._dynamo  # noqa: F401  torch makes its own cache folder in the temporary directory at this import
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     learner = SharedPPOLearner(lanes(), TINY_PPO, seed=0).learn(timesteps=64, progress=False)

@@ -5,9 +5,8 @@ the mask in the observation, park and remove, fixed_agents, action_mask,
 random_maps, reward_closer, non-square maps, 64 robots) are played through
 ``vector_env`` and, side by side, through one ``parallel_env`` (for ``step``)
 or one AEC ``env`` (for ``step_turn``) per warehouse; observations, rewards,
-flags, positions, infos and episode summaries must be identical. Each backend
-(numpy, and numba where installed) goes through the same checks, and the two
-are compared with each other on bigger batches.
+flags, positions, infos and episode summaries must be identical: the compiled
+kernels against the core, the two executions of the rules.
 
 The test plays a few hundred episodes; ``python tests/test_vector_env.py
 --episodes 5000`` plays more (per config and batch size) through the same checks.
@@ -17,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import re
-from importlib.util import find_spec
 from pathlib import Path
 
 import numpy as np
@@ -27,12 +25,8 @@ from gymnasium.vector.utils import batch_space
 
 import warehouse_env
 from warehouse_env import WarehouseConfig, paper_case, vector, vector_buffers
-from warehouse_env.batch import rules as batch_rules
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "vector_env.md"
-NUMBA = find_spec("numba") is not None
-needs_numba = pytest.mark.skipif(not NUMBA, reason="numba not installed: pip install 'warehouse-env[fast]'")
-BACKENDS = ["numpy", pytest.param("numba", marks=needs_numba)]
 
 CONFIGS = {
     "paper-case5": paper_case(5, max_cycles=25),
@@ -137,9 +131,9 @@ def check_final(infos, k: int, env) -> None:
         assert infos[f"final_{key}"][k] == (-1 if value is None else value), key
 
 
-def play_parallel(config, num_envs: int, seed: int, episodes: int, backend: str | None = None) -> int:
+def play_parallel(config, num_envs: int, seed: int, episodes: int) -> int:
     """Play until ``episodes`` episodes have ended in all; return how many did."""
-    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed, backend=backend)
+    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed)
     envs = [warehouse_env.parallel_env(config) for _ in range(num_envs)]
     observations, infos = vec.reset()
     for k, env in enumerate(envs):
@@ -169,9 +163,9 @@ def play_parallel(config, num_envs: int, seed: int, episodes: int, backend: str 
     return ended
 
 
-def play_turns(config, num_envs: int, seed: int, episodes: int, backend: str | None = None) -> int:
+def play_turns(config, num_envs: int, seed: int, episodes: int) -> int:
     """Turn by turn against one AEC env per warehouse; return how many episodes ended."""
-    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed, backend=backend)
+    vec = warehouse_env.vector_env(config, num_envs=num_envs, seed=seed)
     envs = [warehouse_env.env(config) for _ in range(num_envs)]
     vec.reset()
     for k, env in enumerate(envs):
@@ -202,29 +196,27 @@ def play_turns(config, num_envs: int, seed: int, episodes: int, backend: str | N
     return ended
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", sorted(CONFIGS))
 @pytest.mark.parametrize(
     ("play", "num_envs", "episodes"),
     [(play_parallel, 1, 40), (play_parallel, 37, 40), (play_turns, 1, 12), (play_turns, 5, 12)],
     ids=["step-K1", "step-K37", "step_turn-K1", "step_turn-K5"],
 )
-def test_the_simulator_follows_the_envs(name, play, num_envs, episodes, backend):
+def test_the_simulator_follows_the_envs(name, play, num_envs, episodes):
     """``step`` against parallel envs, ``step_turn`` against AEC envs (64 robots: fewer, longer episodes)."""
     config = CONFIGS[name]
     episodes = max(1, episodes // 13) if config.n_robots > 8 else episodes
-    assert play(config, num_envs, seed=11, episodes=episodes, backend=backend) >= episodes
+    assert play(config, num_envs, seed=11, episodes=episodes) >= episodes
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", sorted(LONG))
 @pytest.mark.parametrize(("play", "num_envs"), [(play_parallel, 1), (play_parallel, 37), (play_turns, 1),
                                                 (play_turns, 5)], ids=["step-K1", "step-K37", "step_turn-K1",
                                                                        "step_turn-K5"])
-def test_long_lifelong_episodes_draw_the_envs_delivery_points(name, play, num_envs, backend):
+def test_long_lifelong_episodes_draw_the_envs_delivery_points(name, play, num_envs):
     """2,000-cycle lifelong episodes, 50 to hundreds of deliveries each: the same delivery points drawn."""
     DELIVERIES.clear()
-    assert play(LONG[name], num_envs, seed=11, episodes=num_envs, backend=backend) >= num_envs
+    assert play(LONG[name], num_envs, seed=11, episodes=num_envs) >= num_envs
     assert len(DELIVERIES) >= num_envs and min(DELIVERIES) >= 50, DELIVERIES
 
 
@@ -233,33 +225,12 @@ def outputs(result) -> list:
     return [a.copy() for item in result for a in ([item[k] for k in sorted(item)] if isinstance(item, dict) else [item])]
 
 
-@needs_numba
-@pytest.mark.parametrize("method", ["step", "step_turn"])
-@pytest.mark.parametrize("name", sorted(CONFIGS))
-def test_numba_and_numpy_give_identical_batches(name, method):
-    """Both backends on 300 warehouses, 80 calls: every returned array equal, dtype included."""
-    config = CONFIGS[name]
-    pair = [warehouse_env.vector_env(config, num_envs=300, seed=5, backend=b) for b in ("numba", "numpy")]
-    assert [vec.backend for vec in pair] == ["numba", "numpy"]
-    shape = (300, config.n_robots) if method == "step" else (300,)
-    rng = np.random.default_rng(5)
-    results = [vec.reset() for vec in pair]
-    for j in range(80):
-        for got, expected in zip(*map(outputs, results)):
-            assert_same(got, expected, f"{method} call {j}")
-        actions = rng.integers(0, 4, shape, dtype=np.int8)
-        results = [getattr(vec, method)(actions) for vec in pair]
-
-
-def test_the_backend_is_chosen_or_explained(monkeypatch):
-    assert warehouse_env.vector_env(num_envs=1).backend == ("numba" if NUMBA else "numpy")
-    assert warehouse_env.vector_env(num_envs=1, backend="numpy").backend == "numpy"
-    with pytest.raises(ValueError, match="backend must be 'numba', 'numpy' or None"):
-        warehouse_env.vector_env(num_envs=1, backend="jax")
-    monkeypatch.setattr(batch_rules, "find_spec", lambda name: None)
-    assert warehouse_env.vector_env(num_envs=1).backend == "numpy"
-    with pytest.raises(ImportError, match=r"pip install 'warehouse-env\[fast\]'"):
-        warehouse_env.vector_env(num_envs=1, backend="numba")
+def test_the_backend_is_numba_and_the_retired_numpy_backend_is_explained():
+    assert warehouse_env.vector_env(num_envs=1).backend == "numba"
+    assert warehouse_env.vector_env(num_envs=1, backend="numba").backend == "numba"
+    for retired in ("numpy", "jax"):
+        with pytest.raises(ValueError, match="backend must be None or 'numba' .*the numpy backend was retired"):
+            warehouse_env.vector_env(num_envs=1, backend=retired)
 
 
 def test_reset_seed_reproduces_the_maps_and_none_goes_on():
@@ -344,11 +315,10 @@ def test_spaces_are_the_parallel_envs_batched(name):
         assert (many.low == one.low).all() and (many.high == one.high).all()
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("name", sorted(CONFIGS))
-def test_returned_observations_and_actions_are_in_the_spaces(name, backend):
+def test_returned_observations_and_actions_are_in_the_spaces(name):
     config = CONFIGS[name]
-    vec = warehouse_env.vector_env(config, num_envs=4, seed=2, backend=backend)
+    vec = warehouse_env.vector_env(config, num_envs=4, seed=2)
     vec.action_space.seed(2)
     turn_space = batch_space(vec.single_observation_space, 4)
     observations, _ = vec.reset()
@@ -362,10 +332,9 @@ def test_returned_observations_and_actions_are_in_the_spaces(name, backend):
     assert turn_space.contains(vec.step_turn(np.zeros(4, dtype=np.int64))[0])
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_kept_arrays_survive_with_copy_and_are_overwritten_without(backend):
+def test_kept_arrays_survive_with_copy_and_are_overwritten_without():
     config = paper_case(5, max_cycles=4, action_mask=True)
-    pair = {copy: warehouse_env.vector_env(config, num_envs=6, seed=1, backend=backend, copy=copy)
+    pair = {copy: warehouse_env.vector_env(config, num_envs=6, seed=1, copy=copy)
             for copy in (True, False)}
     rng = np.random.default_rng(1)
     kept = {copy: [vec.reset()] for copy, vec in pair.items()}
@@ -387,11 +356,10 @@ def test_kept_arrays_survive_with_copy_and_are_overwritten_without(backend):
     assert not np.array_equal(first[0], snapshots[1][0]), "copy=False: the next calls overwrite the buffers"
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
-def test_copy_changes_no_value_but_the_final_rows_not_valid(backend):
+def test_copy_changes_no_value_but_the_final_rows_not_valid():
     """Both settings give the same arrays; with copy=True, the final_* rows where no episode ended are zero."""
     config = CONFIGS["local3-flat-masked-remove-random-closer-5x3"]
-    pair = [warehouse_env.vector_env(config, num_envs=7, seed=4, backend=backend, copy=copy) for copy in (True, False)]
+    pair = [warehouse_env.vector_env(config, num_envs=7, seed=4, copy=copy) for copy in (True, False)]
     results = [vec.reset() for vec in pair]
     rng = np.random.default_rng(4)
     ended = 0
@@ -471,7 +439,8 @@ def test_k1_benchmark_times_every_way_of_running_the_rules(load_benchmark, capsy
     assert load_benchmark("batch_k1").main(["--turns", "50", "--repeats", "1"]) == 0
     rows = capsys.readouterr().out.splitlines()[2:]
     names = [row.split("  ")[1].strip() for row in rows]
-    assert names[0] == "core play_turn" and names[-1] == "env() step" and "batch play_turn, numpy" in names
+    assert names == ["core play_turn", "batch kernel, one turn", "batch kernel interpreted", "vector_env step_turn",
+                     "env() step"]
     assert rows[0].endswith("1.00x")
 
 

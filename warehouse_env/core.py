@@ -49,7 +49,7 @@ from warehouse_env.moves import (
 __all__ = [
     "ACTION_NAMES", "BLOCKED", "DELIVERED", "DELTAS", "DOWN", "EMPTY", "LEFT", "MOVED", "N_ACTIONS", "OBSTACLE",
     "RIGHT", "ROBOT", "SELF", "UP", "WAIT", "Cell", "Layout", "Warehouse", "connected_components", "next_mover",
-    "open_moves", "shortest_distances",
+    "open_moves", "shortest_distances", "summary_of",
 ]
 
 
@@ -262,28 +262,35 @@ class Warehouse:
         return grid
 
     def summary(self, agents: Sequence[str]) -> dict:
-        """Per-robot return, moves, collisions, delivery and deliveries (keyed by ``agents``); success, makespan,
-        sum of costs, throughput.
+        """The episode so far, keyed by ``agents``: :func:`summary_of` this state."""
+        return summary_of(agents, self.returns, self.moves, self.collisions, self.done, self.deliveries, self.cycle,
+                          self.delivered_cycle)
 
-        ``makespan`` is the cycle of the last delivery and ``sum_of_costs`` the
-        total moves of all robots; both are None unless every robot delivered
-        (never under lifelong tasks, where no robot finishes). ``throughput``
-        is all robots' deliveries over the cycles played (0.0 before the
-        first cycle), POGEMA's ``avg_throughput``.
-        """
-        success = all(self.done)
-        return {
-            "returns": dict(zip(agents, self.returns)),
-            "moves": dict(zip(agents, self.moves)),
-            "collisions": dict(zip(agents, self.collisions)),
-            "delivered": dict(zip(agents, self.done)),
-            "deliveries": dict(zip(agents, self.deliveries)),
-            "success": success,
-            "cycles": self.cycle,
-            "makespan": max(self.delivered_cycle) if success else None,
-            "sum_of_costs": sum(self.moves) if success else None,
-            "throughput": sum(self.deliveries) / self.cycle if self.cycle else 0.0,
-        }
+
+def summary_of(agents: Sequence[str], returns: Sequence[float], moves: Sequence[int], collisions: Sequence[int],
+               done: Sequence[bool], deliveries: Sequence[int], cycle: int, delivered_cycle: Sequence[int]) -> dict:
+    """Per-robot return, moves, collisions, delivery and deliveries (keyed by ``agents``); success, makespan,
+    sum of costs, throughput: the envs' ``episode_summary()`` (``vector_env``'s too, from its state).
+
+    ``makespan`` is the cycle of the last delivery and ``sum_of_costs`` the
+    total moves of all robots; both are None unless every robot delivered
+    (never under lifelong tasks, where no robot finishes). ``throughput``
+    is all robots' deliveries over the cycles played (0.0 before the
+    first cycle), POGEMA's ``avg_throughput``.
+    """
+    success = all(done)
+    return {
+        "returns": dict(zip(agents, returns)),
+        "moves": dict(zip(agents, moves)),
+        "collisions": dict(zip(agents, collisions)),
+        "delivered": dict(zip(agents, done)),
+        "deliveries": dict(zip(agents, deliveries)),
+        "success": success,
+        "cycles": cycle,
+        "makespan": max(delivered_cycle) if success else None,
+        "sum_of_costs": sum(moves) if success else None,
+        "throughput": sum(deliveries) / cycle if cycle else 0.0,
+    }
 
 
 def next_mover(done: Sequence[bool], i: int) -> tuple[int, bool]:

@@ -18,8 +18,8 @@ from gymnasium.utils import seeding
 from warehouse_env import batch
 from warehouse_env.adapter import WarehouseAdapter, actions_text
 from warehouse_env.batch.features import Boards, boards_of
-from warehouse_env.batch.numpy_calls import NumpyCalls
 from warehouse_env.config import WarehouseConfig
+from warehouse_env.core import summary_of
 from warehouse_env.env import make_config
 from warehouse_env.vector_buffers import checked_nbytes_per_env, copied, copied_infos, new_buffers
 from warehouse_env.vector_spaces import batched_action_space, batched_observation_space, robot_spaces
@@ -78,10 +78,10 @@ class VectorWarehouse:
     (:mod:`warehouse_env.draws`), which the kernel computes to the same bits
     as the envs.
 
-    Backend: ``"numba"`` runs cycles, turns, observations and masks in
-    compiled kernels (numba installed: the ``fast`` extra), ``"numpy"`` in
-    plain numpy; None (the default) picks numba where it is installed. Both
-    give identical results.
+    Backend: the rules run in numba's compiled kernels
+    (:mod:`warehouse_env.batch.kernels`, numba being a dependency): each
+    ``step`` or ``step_turn`` is one compiled call. ``backend`` may be None
+    or ``"numba"``; the plain-numpy backend of 0.1.0 is retired.
 
     Gymnasium's vector-env conventions: ``num_envs``, ``metadata``,
     ``single_observation_space`` and ``single_action_space`` (one robot's, as
@@ -101,7 +101,7 @@ class VectorWarehouse:
     """Always None (``vector_env`` refuses a ``render_mode``)."""
 
     def __init__(self, config: WarehouseConfig | None, *, num_envs: int, seed: int | None,
-                 backend: Literal["numba", "numpy"] | None, copy: bool, fields: dict):
+                 backend: Literal["numba"] | None, copy: bool, fields: dict):
         config = make_config(config, None, fields)
         if config.render_mode is not None:
             raise ValueError("vector_env does not render: leave render_mode None (render one env() instead)")
@@ -116,9 +116,12 @@ class VectorWarehouse:
         """Whether the arrays returned by ``reset``, ``step`` and ``step_turn`` are copies (see the class docstring)."""
         self.closed = False
         """Whether :meth:`close` was called."""
-        self._rules = batch.rules_of(config, backend)
-        self.backend = self._rules.backend
-        """``"numba"`` or ``"numpy"``: who runs the hot paths."""
+        if backend not in (None, "numba"):
+            raise ValueError(f"backend must be None or 'numba' (the compiled kernels; the numpy backend was retired "
+                             f"in 0.2.0), got {backend!r}")
+        self._rules = batch.rules_of(config)
+        self.backend = "numba"
+        """Who runs the rules: always ``"numba"``, the compiled kernels."""
         mode_shape, mode_dtype = batch.observation_shape(self._rules)
         self.observation_shape = (int(np.prod(mode_shape)),) if config.flatten else mode_shape
         """One robot's observation array (``"observation"`` with ``mask_in_observation``)."""
@@ -131,15 +134,12 @@ class VectorWarehouse:
         self._rngs: list | None = None
         self._started = False
         self._all = np.arange(self.num_envs)
-        if self.backend == "numba":
-            from warehouse_env.batch.compiled import CompiledCalls as Calls
-        else:
-            Calls = NumpyCalls
+        from warehouse_env.batch.compiled import CompiledCalls  # numba's start-up: here, not at import
+
         out = self._buffers
-        self._calls = Calls(self._rules, self._state, out.observations, out.turn_observations, out.rewards,
-                            out.terminations, out.truncations, out.infos)
-        """The backend's calls: :class:`~warehouse_env.batch.compiled.CompiledCalls` (one kernel call each) or
-        :class:`~warehouse_env.batch.numpy_calls.NumpyCalls`."""
+        self._calls = CompiledCalls(self._rules, self._state, out.observations, out.turn_observations, out.rewards,
+                                    out.terminations, out.truncations, out.infos)
+        """The kernel calls (:class:`~warehouse_env.batch.compiled.CompiledCalls`), one per ``step``."""
 
     @functools.cached_property
     def _robot_spaces(self) -> tuple[spaces.Space, spaces.Discrete]:
@@ -171,7 +171,7 @@ class VectorWarehouse:
 
     @property
     def boards(self) -> Boards:
-        """The warehouses' padded grids, robot cells and delivery points, as :mod:`warehouse_env.batch.features` reads them.
+        """The warehouses' padded grids, robot cells and current delivery points, as :mod:`warehouse_env.batch.features` reads them.
 
         Views of the live state: they follow every ``reset``, ``step`` and
         ``step_turn`` (after auto-reset, the new episodes').
@@ -208,12 +208,11 @@ class VectorWarehouse:
             self._rngs = [seeding.np_random(seed + k)[0] for k in range(self.num_envs)]
         elif seed is not None:
             self._rngs = []
-        batch.reset(self._rules, self._state, self._all, self._rngs, seeded=seed is not None)
         self._started = True
         out = self._buffers
         out.infos["episode_end"][:] = False
         out.infos["active"][:] = True
-        self._calls.refresh(self._all)
+        self._calls.reset(self._all, self._rngs, seeded=seed is not None)
         return self._returned(out.observations, out.infos)
 
     def step(self, actions: np.ndarray):
@@ -247,17 +246,8 @@ class VectorWarehouse:
         if not 0 <= k < self.num_envs:
             raise IndexError(f"warehouse {k} does not exist: num_envs is {self.num_envs}")
         s = self._state
-        agents = self.config.agents
-        success, cycles = bool(s.done[k].all()), int(s.cycle[k])
-        return {
-            "returns": dict(zip(agents, s.returns[k].tolist())), "moves": dict(zip(agents, s.moves[k].tolist())),
-            "collisions": dict(zip(agents, s.collisions[k].tolist())),
-            "delivered": dict(zip(agents, s.done[k].tolist())),
-            "deliveries": dict(zip(agents, s.deliveries[k].tolist())), "success": success, "cycles": cycles,
-            "makespan": int(s.delivered_cycle[k].max()) if success else None,
-            "sum_of_costs": int(s.moves[k].sum()) if success else None,
-            "throughput": int(s.deliveries[k].sum()) / cycles if cycles else 0.0,
-        }
+        return summary_of(self.config.agents, s.returns[k].tolist(), s.moves[k].tolist(), s.collisions[k].tolist(),
+                          s.done[k].tolist(), s.deliveries[k].tolist(), int(s.cycle[k]), s.delivered_cycle[k].tolist())
 
     def _checked(self, actions, shape: tuple[int, ...], method: str) -> np.ndarray:
         """``actions`` as an int array of ``shape``, or a clear error (nothing changed yet; the values: :meth:`_failed`)."""
@@ -301,6 +291,6 @@ def _checked_seed(seed):
 
 
 def vector_env(config: WarehouseConfig | None = None, *, num_envs: int, seed: int | None = None,
-               backend: Literal["numba", "numpy"] | None = None, copy: bool = True, **fields) -> VectorWarehouse:
+               backend: Literal["numba"] | None = None, copy: bool = True, **fields) -> VectorWarehouse:
     """A batch simulator of ``num_envs`` warehouses (fields as for :func:`warehouse_env.env`); see :class:`VectorWarehouse`."""
     return VectorWarehouse(config, num_envs=num_envs, seed=seed, backend=backend, copy=copy, fields=fields)

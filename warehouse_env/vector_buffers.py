@@ -14,9 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from warehouse_env.batch.numpy_calls import FINAL_ROBOT
-from warehouse_env.batch.rules import Rules, State, empty_state
+from warehouse_env.batch.state import Rules, State, empty_state
 
+FINAL_ROBOT = ("return", "moves", "collisions", "delivered", "deliveries")
+"""The per-robot ``final_*`` infos, in the order of the state's returns, moves, collisions, done and deliveries."""
 FINAL_ENV = ("success", "cycles", "makespan", "sum_of_costs", "throughput")
 """The per-warehouse ``final_*`` infos."""
 FALLBACK_LIMIT = 2**40
@@ -33,7 +34,7 @@ class Buffers:
     ``rewards`` float64, ``terminations`` and ``truncations`` bool
     ``(num_envs, robots)``; ``infos``, the flat dict of arrays of
     :class:`~warehouse_env.vector.VectorWarehouse` (some of them the
-    :class:`~warehouse_env.batch.rules.State`'s own counters).
+    :class:`~warehouse_env.batch.state.State`'s own counters).
     """
 
     observations: np.ndarray | dict
@@ -45,8 +46,7 @@ class Buffers:
 
     def nbytes(self, state: State) -> int:
         """Bytes of these arrays and ``state``'s together, each array counted once."""
-        arrays = [a for a in vars(state).values() if a is not None] + [self.rewards, self.terminations,
-                                                                       self.truncations]
+        arrays = [*state, self.rewards, self.terminations, self.truncations]
         for item in (self.observations, self.turn_observations, *self.infos.values()):
             arrays += list(item.values()) if isinstance(item, dict) else [item]
         return sum(a.nbytes for a in {id(a): a for a in arrays}.values())

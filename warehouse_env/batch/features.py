@@ -22,7 +22,7 @@ for robot ``robots[j]`` of warehouse ``ks[j]``:
 * :func:`goal_moves`: the moves to the delivery point around the shelves
   (-1 where it cannot be reached).
 
-:func:`boards_of` views a batch :class:`~warehouse_env.batch.rules.State`;
+:func:`boards_of` views a batch :class:`~warehouse_env.batch.state.State`;
 :func:`boards_from_channels` reads ``"channels"`` observations (planes of
 shelves, the robot, other robots, its delivery point), one board per
 observation. The ``"numba"`` backend runs compiled kernels
@@ -38,7 +38,7 @@ from typing import Literal
 
 import numpy as np
 
-from warehouse_env.batch.rules import Rules, State
+from warehouse_env.batch.state import Rules, State
 from warehouse_env.core import DELTAS, EMPTY, OBSTACLE, ROBOT
 
 Distances = Literal["none", "shelves", "shelves+robots"]
@@ -72,7 +72,7 @@ class Boards:
 
 def boards_of(rules: Rules, state: State) -> Boards:
     """The boards of a batch state (views: they follow the state as it changes)."""
-    return Boards(state.grid, state.positions, state.goals, rules.rows, rules.cols, rules.pad, rules.backend)
+    return Boards(state.grid, state.positions, state.goals, rules.rows, rules.cols, rules.pad, "numba")
 
 
 def boards_from_channels(observations: np.ndarray, backend: Literal["numba", "numpy"] | None = None) -> Boards:

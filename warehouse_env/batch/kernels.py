@@ -1,17 +1,18 @@
-"""The batch core's hot paths compiled with numba: loops over the warehouses instead of numpy calls.
+"""The batch core's rules compiled with numba: the core's moves, cycles, resets, draws, observations and
+summaries over K warehouses, one loop each.
 
-:func:`step` is a whole ``VectorWarehouse`` call, and with no observations
-the batch core's ``play_cycle`` and ``play_turn``: the exact counterpart of
-the plain-numpy paths of :mod:`~warehouse_env.batch.rules`,
-:mod:`~warehouse_env.batch.observe` and
-:class:`~warehouse_env.batch.numpy_calls.NumpyCalls`; :func:`encode` and
-:func:`action_masks` those of ``observe``. :mod:`~warehouse_env.batch.compiled`
-passes them the :class:`State`'s arrays. Everything compiled lives in this
-one file: numba's cache (``cache=True``: next to this file, or under
-``NUMBA_CACHE_DIR``; compiled once, then loaded) notices a change only in the
-file of the function it caches. The per-robot pieces are inlined
-(``inline="always"``); the moves are written out in :func:`step` itself,
-since an inlined call passing the ~20 state arrays measured 40% slower.
+:func:`step` is a whole ``VectorWarehouse`` call (a cycle or a turn in every
+warehouse, the final infos and auto-resets of the episodes that end, the
+live infos and every observation); :func:`reset` starts episodes. They are
+the second execution of the rules of :mod:`warehouse_env.core` (the first,
+in plain Python for one warehouse, is what the envs run and what the
+equivalence tests hold this one to), over the same state
+(:class:`~warehouse_env.batch.state.State`, taken whole as a NamedTuple).
+:mod:`~warehouse_env.batch.compiled` calls them. Everything compiled lives
+in this one file: numba's cache (``cache=True``: next to this file, or under
+``NUMBA_CACHE_DIR``; compiled once, then loaded) notices a change only in
+the file of the function it caches. The per-robot pieces are inlined
+(``inline="always"``); the moves are written out in :func:`step` itself.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from warehouse_env.core import EMPTY, OBSTACLE, ROBOT, SELF
+from warehouse_env.core import BLOCKED, DELIVERED, EMPTY, MOVED, OBSTACLE, ROBOT, SELF
 
 PAPER, CHANNELS, LOCAL = 0, 1, 2
 MODES = {"paper": PAPER, "channels": CHANNELS, "local": LOCAL}
@@ -127,22 +128,6 @@ def mask_one(walls, positions, deltas, k, i, out, a, b):
         out[U(a), U(b), U(action)] = not walls[U(k), U(here + deltas[action])]
 
 
-@njit(cache=True)
-def encode(ks, robots, mode, park, grid, positions, goals, done, rc, pad, rows, cols, width, out):
-    """Robot ``robots[j]`` of warehouse ``ks[j]``'s observation into ``out[j, 0]`` (flat, int8 or float32)."""
-    for j in range(ks.size):
-        if mode == PAPER:
-            paper_interior(grid, ks[j], pad, rows, cols, width, out, j, 0)
-        observe_one(mode, park, grid, positions, goals, done, rc, ks[j], robots[j], pad, rows, cols, width, out, j, 0)
-
-
-@njit(cache=True)
-def action_masks(ks, robots, positions, walls, deltas, out):
-    """int8 ``out[j, 0, a]``: 1 where action ``a`` of robot ``robots[j]`` of warehouse ``ks[j]`` is not into a wall."""
-    for j in range(ks.size):
-        mask_one(walls, positions, deltas, ks[j], robots[j], out, j, 0)
-
-
 @njit(inline="always")
 def observe_warehouse(k, first, out, words, masks, mode, park, grid, positions, goals, done, walls, deltas, rc, pad,
                       rows, cols, width):
@@ -167,34 +152,58 @@ def observe_warehouse(k, first, out, words, masks, mode, park, grid, positions, 
             mask_one(walls, positions, deltas, k, first + j, masks, k, j)
 
 
+@njit(inline="always")
+def reset_warehouse(k, s, advance_key):
+    """Warehouse ``k`` of the state ``s`` starts an episode (the core's ``Warehouse.reset``): every robot on its
+    spawn with its first delivery point, counters zeroed; with ``advance_key``, the next task key
+    (:func:`warehouse_env.draws.next_key`)."""
+    for cell in range(s.grid.shape[1]):
+        s.grid[k, cell] = OBSTACLE if s.walls[k, cell] else EMPTY
+    for i in range(s.positions.shape[1]):
+        s.grid[k, s.spawns[k, i]] = ROBOT
+        s.positions[k, i], s.acting[k, i], s.done[k, i] = s.spawns[k, i], True, False
+        s.moves[k, i], s.collisions[k, i], s.returns[k, i], s.delivered_cycle[k, i] = 0, 0, 0.0, 0
+        s.goals[k, i], s.deliveries[k, i], s.draws[k, i] = s.first_goals[k, i], 0, 0
+    if advance_key:
+        s.task_key[k] = mix(s.task_key[k] + GOLDEN)
+    s.cycle[k], s.turn[k], s.arrived[k] = 0, 0, False
+
+
 @njit(cache=True)
-def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
-    """A ``VectorWarehouse`` call in warehouses ``ks``: 0, or 1 (an action not in 0..3), 2 (a cycle under way).
+def reset(ks, s, advance_key):
+    """:func:`reset_warehouse` of warehouses ``ks``."""
+    for k in ks:
+        reset_warehouse(k, s, advance_key)
+
+
+@njit(cache=True)
+def step(ks, play, auto_reset, actions, s, r, o, f):
+    """A ``VectorWarehouse`` call in warehouses ``ks``: 0, or 1 (an action out of range), 2 (a cycle under way).
 
     ``play`` 1 is ``step`` (a cycle, ``actions`` ``(K, N)``), 2 ``step_turn``
     (``(K, 1)``), 0 only the live infos and observations (after a reset, with
     the delivery points). A warehouse whose episode ends gets its final infos
     and, with ``auto_reset``, its reset (else the caller resets it and calls
-    again with ``play`` 0). ``rules`` is ``(deltas, rewards and reward_closer,
-    params, coordinates)``; ``outputs`` ``(rewards, terminations,
-    truncations, active, episode_end, obs, obs_masks, position,
-    delivery_point, info_masks, obs as int32 words or empty)``, observations flat: ``(K, N, size)``, or
-    ``(K, 1, size)`` for the robot whose turn it is; ``finals`` the
-    ``final_*`` infos; empty masks are left out. Before anything changes, the
-    actions are checked and, for ``step``, that no cycle is under way. The
-    moves, the live infos and the observations are three passes over ``ks``
-    (one loop each compiles to faster code than one loop doing all three).
+    again with ``play`` 0). ``s`` is the :class:`~warehouse_env.batch.state.State`,
+    ``r`` the config's :class:`~warehouse_env.batch.compiled.Params`, ``o``
+    the :class:`~warehouse_env.batch.compiled.Outputs` (observations flat:
+    ``(K, N, size)``, or ``(K, 1, size)`` for the robot whose turn it is) and
+    ``f`` the :class:`~warehouse_env.batch.compiled.Finals`; empty masks are
+    left out. Before anything changes, the actions are checked and, for
+    ``step``, that no cycle is under way. The moves, the live infos and the
+    observations are three passes over ``ks`` (one loop each compiles to
+    faster code than one loop doing all three).
     """
-    (turn, grid, positions, goals, distances, done, acting, moves, collisions, returns, delivered_cycle, cycle,
-     arrived, walls, spawns, first_goals, deliveries, draws, task_key, tasks, task_count) = state
-    deltas, table, params, rc = rules
-    remove, max_cycles, fixed_agents, closer = params[0] != 0, params[1], params[2] != 0, table[3]
-    mode, park, pad, rows, cols, width = params[3], params[4] != 0, params[5], params[6], params[7], params[8]
-    lifelong = params[9] != 0
-    (rewards, terminations, truncations, active, episode_end, obs, obs_masks, position, delivery_point, masks,
-     words) = outputs
-    (final_obs, final_masks, final_return, final_moves, final_collisions, final_delivered, final_success,
-     final_cycles, final_makespan, final_sum_of_costs, final_deliveries, final_throughput) = finals
+    turn, grid, positions, goals, distances, done, acting = s.turn, s.grid, s.positions, s.goals, s.distances, \
+        s.done, s.acting
+    moves, collisions, returns, delivered_cycle, cycle, arrived = s.moves, s.collisions, s.returns, \
+        s.delivered_cycle, s.cycle, s.arrived
+    walls, deltas, rc, closer, max_cycles = s.walls, r.deltas, r.rc, r.closer, r.max_cycles
+    mode, park, pad, rows, cols, width = r.mode, r.park, r.pad, r.rows, r.cols, r.width
+    rewards, terminations, truncations, active, episode_end = o.rewards, o.terminations, o.truncations, o.active, \
+        o.episode_end
+    obs, obs_masks, position, delivery_point, masks, words = o.obs, o.obs_masks, o.position, o.delivery_point, \
+        o.masks, o.words
     n = acting.shape[1]
     if play:
         flat, bad = actions.reshape(-1), False
@@ -232,21 +241,21 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
             there = here + deltas[U(actions[w, U(j - first)])]
             free = grid[w, U(there)] == EMPTY or there == here  # there == here: the wait action
             delivered = free and there == goals[w, u]
-            reward = table[np.int64(free) + np.int64(delivered)]
+            reward = r.rewards[(DELIVERED if delivered else MOVED) if free else BLOCKED]
             target = there if free else here
             grid[w, U(here)] = EMPTY
-            grid[w, U(target)] = EMPTY if remove and delivered else ROBOT
+            grid[w, U(target)] = EMPTY if r.remove and delivered else ROBOT
             positions[w, u] = target
             if distances.shape[0]:
                 reward += closer * (distances[w, u, U(here)] - distances[w, u, U(target)]) if free else 0.0
             moves[w, u] += 1
             collisions[w, u] += not free
-            deliveries[w, u] += delivered
+            s.deliveries[w, u] += delivered
             returns[w, u] += reward
             rewards[w, u] = reward
-            if lifelong:
+            if r.lifelong:
                 if delivered:
-                    next_task(task_key, draws, tasks, task_count, goals, w, u, n)
+                    next_task(s.task_key, s.draws, s.tasks, s.task_count, goals, w, u, n)
                 continue
             done[w, u] = delivered
             delivered_cycle[w, u] = cycle[w] + 1 if delivered else 0
@@ -266,7 +275,7 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
             turn[w] = 0
             for j in range(n):
                 u = U(j)
-                ending = acting[w, u] and (truncate or (all_done if fixed_agents else done[w, u]))
+                ending = acting[w, u] and (truncate or (all_done if r.fixed_agents else done[w, u]))
                 terminations[w, u] = ending and done[w, u]
                 truncations[w, u] = ending and not done[w, u]
                 acting[w, u] &= not ending
@@ -275,39 +284,29 @@ def step(ks, play, auto_reset, actions, state, rules, outputs, finals):
                     over = False
             arrived[w] = False
         episode_end[k] = over
-        if not over or not final_obs.shape[0]:
+        if not over or not f.obs.shape[0]:
             continue
-        observe_warehouse(k, 0, final_obs, words[:0], final_masks, mode, park, grid, positions, goals, done, walls, deltas, rc,
+        observe_warehouse(k, 0, f.obs, words[:0], f.masks, mode, park, grid, positions, goals, done, walls, deltas, rc,
                           pad, rows, cols, width)
-        success, makespan, cost, delivered_total = True, 0, 0, 0
+        success, makespan, cost, delivered = True, 0, 0, 0
         for i in range(n):
-            final_return[k, i], final_moves[k, i] = returns[k, i], moves[k, i]
-            final_collisions[k, i], final_delivered[k, i] = collisions[k, i], done[k, i]
-            final_deliveries[k, i] = deliveries[k, i]
+            f.ret[k, i], f.moves[k, i], f.collisions[k, i] = returns[k, i], moves[k, i], collisions[k, i]
+            f.delivered[k, i], f.deliveries[k, i] = done[k, i], s.deliveries[k, i]
             success &= done[k, i]
             makespan, cost = max(makespan, delivered_cycle[k, i]), cost + moves[k, i]
-            delivered_total += deliveries[k, i]
-        final_success[k], final_cycles[k] = success, cycle[k]
-        final_makespan[k], final_sum_of_costs[k] = (makespan, cost) if success else (-1, -1)
-        final_throughput[k] = delivered_total / max(cycle[k], 1)
+            delivered += s.deliveries[k, i]
+        f.success[k], f.cycles[k] = success, cycle[k]
+        f.makespan[k], f.sum_of_costs[k] = (makespan, cost) if success else (-1, -1)
+        f.throughput[k] = delivered / max(cycle[k], 1)
         if auto_reset:
-            for cell in range(grid.shape[1]):
-                grid[k, cell] = OBSTACLE if walls[k, cell] else EMPTY
-            for i in range(n):
-                grid[k, spawns[k, i]] = ROBOT
-                positions[k, i], acting[k, i], done[k, i] = spawns[k, i], True, False
-                moves[k, i], collisions[k, i], returns[k, i], delivered_cycle[k, i] = 0, 0, 0.0, 0
-                goals[k, i], deliveries[k, i], draws[k, i] = first_goals[k, i], 0, 0
-            if lifelong:  # draws.next_key
-                task_key[k] = mix(task_key[k] + GOLDEN)
-            cycle[k], turn[k], arrived[k] = 0, 0, False
+            reset_warehouse(k, s, r.lifelong)
     if not obs.shape[0]:
         return 0
     for k in ks:
         for i in range(n):
             here = positions[U(k), U(i)]
             position[U(k), U(i), 0], position[U(k), U(i), 1] = rc[U(here), 0], rc[U(here), 1]
-            if lifelong:
+            if r.lifelong:
                 goal = goals[U(k), U(i)]
                 delivery_point[U(k), U(i), 0], delivery_point[U(k), U(i), 1] = rc[U(goal), 0], rc[U(goal), 1]
             if masks.shape[0]:
