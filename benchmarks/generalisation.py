@@ -122,7 +122,7 @@ def explain_failures(learner: SharedPolicyLearner, configs: list[WarehouseConfig
 
         def choose(agent, observation, info, cells=cells):
             cells[agent].append(divmod(int(observation[1].argmax()), observation.shape[2]))
-            return learner.predict(agent, observation)
+            return learner.act(agent, observation)
 
         play_episode(env, choose, seed=0)
         delivered = env.episode_summary()["delivered"]

@@ -272,12 +272,12 @@ def test_masked_ppo_trains_and_never_picks_a_blocked_move(tmp_path):
     obs = [channels.observe(a) for a in channels.possible_agents]
     for o in obs:
         for deterministic in (True, False):
-            assert free_moves(o)[learner.predict("robot_0", o, deterministic)]
+            assert free_moves(o)[learner.act("robot_0", o, deterministic=deterministic)]
     assert all(r["collisions"] == 0 for r in learner.evaluate(2, seed=0))
     learner.save(tmp_path / "masked.zip")
     loaded = SharedPPOLearner.load(tmp_path / "masked.zip", env)
     assert loaded.config == learner.config
-    assert [loaded.predict("robot_0", o) for o in obs] == [learner.predict("robot_0", o) for o in obs]
+    assert [loaded.act("robot_0", o) for o in obs] == [learner.act("robot_0", o) for o in obs]
 
 
 def test_adapter_rejects_bad_input():
@@ -333,13 +333,13 @@ def test_save_load_predict_gives_identical_actions(tmp_path):
     channels = warehouse_env.env(warehouse_env.paper_case(5, observation="channels"))
     channels.reset(seed=0)
     obs[:4] = [channels.observe(a) for a in channels.possible_agents]
-    assert [learner.predict("robot_0", o) for o in obs] == [loaded.predict("robot_0", o) for o in obs]
+    assert [learner.act("robot_0", o) for o in obs] == [loaded.act("robot_0", o) for o in obs]
     assert loaded.evaluate(1, seed=0) == learner.evaluate(1, seed=0)
     assert loaded.timesteps_done == learner.timesteps_done and loaded.episodes_done == learner.episodes_done
     with pytest.raises(ValueError, match="same size"):
         SharedPPOLearner.load(tmp_path / "policy.zip", warehouse_env.env(lanes()))
     with pytest.raises(ValueError, match="observation of shape"):
-        learner.predict("robot_0", np.zeros((10, 10)))
+        learner.act("robot_0", np.zeros((10, 10)))
     with pytest.raises(ValueError, match="not a dqn-shared checkpoint"):
         SharedDQNLearner.load(tmp_path / "policy.zip", env)
 
@@ -361,7 +361,7 @@ def test_checkpoints_from_before_the_distance_and_mask_options_load_with_them_of
     old = SharedPPOLearner.load(tmp_path / "old.zip")
     assert (old.config.distances, old.config.mask_blocked) == ("none", False)
     obs = channels(lanes())
-    assert [old.predict("robot_0", o) for o in obs] == [learner.predict("robot_0", o) for o in obs]
+    assert [old.act("robot_0", o) for o in obs] == [learner.act("robot_0", o) for o in obs]
 
 
 def test_sampled_actions_follow_the_policy_and_repeat_under_the_same_seed():
@@ -372,7 +372,7 @@ def test_sampled_actions_follow_the_policy_and_repeat_under_the_same_seed():
 
     def draws(seed):
         learner.seed_sampling(seed)
-        return [learner.predict("robot_0", obs, deterministic=False) for _ in range(40)]
+        return [learner.act("robot_0", obs, deterministic=False) for _ in range(40)]
 
     assert draws(3) == draws(3)
     assert len(set(draws(3))) > 1  # the untrained policy is close to uniform: draws differ
@@ -388,7 +388,7 @@ def test_dqn_option_trains_and_needs_a_timesteps_budget():
                                                          features_dim=16, hidden=16), seed=0)
     learner.learn(timesteps=300, progress=False)
     assert learner.timesteps_done >= 300 and learner.episodes_done > 0
-    assert learner.predict("robot_1", channels(lanes())[1]) in range(4)
+    assert learner.act("robot_1", channels(lanes())[1]) in range(4)
     with pytest.raises(ValueError, match="timesteps=N"):
         learner.learn(10)
 
@@ -397,7 +397,7 @@ def test_dqn_shared_has_no_actions_to_sample():
     learner = SharedDQNLearner(lanes(), SharedDQNConfig(n_envs=1, memory=64, learning_starts=8, batch_size=8,
                                                         features_dim=8, hidden=8), seed=0)
     with pytest.raises(ValueError, match="no action distribution"):
-        learner.predict("robot_0", np.zeros((4, 2, 3), dtype=np.float32), deterministic=False)
+        learner.act("robot_0", np.zeros((4, 2, 3), dtype=np.float32), deterministic=False)
 
 
 def test_bad_config_says_what_is_wrong():

@@ -53,7 +53,7 @@ def test_every_call_gives_back_the_thread_count_and_the_generators(two_threads, 
     observation = np.zeros((4, 5, 5), dtype=np.float32)
     observation[1, 0, 0] = observation[3, 4, 4] = 1
     learner.seed_sampling(3)
-    learner.predict("robot_0", observation, deterministic=False)
+    learner.act("robot_0", observation, deterministic=False)
     learner.evaluate(episodes=1, seed=0)
     learner.save(tmp_path / "policy.zip")
     SharedPPOLearner.load(tmp_path / "policy.zip")
@@ -76,7 +76,7 @@ def test_what_the_caller_draws_between_calls_changes_no_trained_parameter_or_sam
         observation[1, 2, 2] = observation[3, 0, 4] = 1
         actions = []
         for _ in range(20):
-            actions.append(learner.predict("robot_0", observation, deterministic=False))
+            actions.append(learner.act("robot_0", observation, deterministic=False))
             if disturb:
                 torch.rand(1)
         return learner.model.policy.state_dict(), actions

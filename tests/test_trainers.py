@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 from pathlib import Path
 
 import numpy as np
@@ -212,7 +213,7 @@ def test_predict_is_greedy():
     import torch
     x = torch.as_tensor(obs, dtype=torch.float32).reshape(1, 1, -1).expand(2, 1, -1).contiguous()
     q, _, _ = learner.nets.forward(learner.nets.param_layers, x)
-    assert learner.predict("robot_1", obs) == int(q[1, 0].argmax())
+    assert learner.act("robot_1", obs) == int(q[1, 0].argmax())
 
 
 def _kaz():
@@ -234,7 +235,7 @@ def test_trains_on_an_aec_env_that_is_not_ours(cls, tmp_path, monkeypatch):
     assert all(0 < r["moves"] <= 40 for r in rows)
     assert learner.steps.sum() == sum(r["moves"] for r in rows)
     obs = np.zeros(learner.env.observation_space("archer_0").shape)
-    assert 0 <= learner.predict("archer_0", obs) < 6
+    assert 0 <= learner.act("archer_0", obs) < 6
     assert len(learner.evaluate(1, seed=0)) == 2
 
 
@@ -271,7 +272,7 @@ class _BoxActions(BaseWrapper):
     (lambda: QLearner(object()), "expected a PettingZoo AEC env"),
     (lambda: QLearner(small_env(), DQNConfig()), "config must be a QConfig"),
     (lambda: QLearner.from_options(small_env(), {"batch_size": 32}), "unknown q option"),
-    (lambda: QLearner(small_env()).predict("robot_9", None), "unknown agent 'robot_9'"),
+    (lambda: QLearner(small_env()).act("robot_9", None), r"unknown agent\(s\) \['robot_9'\]"),
     (lambda: presets.learner_config("fast", "q"), "unknown preset 'fast'"),
     (lambda: presets.learner_config("paper", "ppo"), "unknown algorithm 'ppo'"),
 ])
@@ -329,10 +330,9 @@ DOCS = Path(__file__).resolve().parent.parent / "docs" / "trainers.md"
 
 def test_the_docs_example_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    text = DOCS.read_text()
-    code = text.split("```python\n", 1)[1].split("```", 1)[0]
     namespace: dict = {}
-    exec(compile(code, str(DOCS), "exec"), namespace)
+    for code in re.findall(r"^```python\n(.*?)^```$", DOCS.read_text(), re.S | re.M):  # later blocks use earlier names
+        exec(compile(code, str(DOCS), "exec"), namespace)
     assert namespace["again"].episodes_done == 3
     assert len(read_log(tmp_path / "runs" / "doc" / "episodes.csv")) == 6
 

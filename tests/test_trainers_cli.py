@@ -68,7 +68,7 @@ def test_observation_option_reaches_the_env_of_training_and_evaluation(tmp_path)
     record = json.loads((run / "config.json").read_text())
     assert record["observation"] == "channels"
     weights = DQNLearner.load(run / record["checkpoint"], warehouse_env.env(paper_case(3, observation="channels")))
-    assert weights.predict("robot_0", np.zeros((4, 10, 10), dtype=np.float32)) in range(4)
+    assert weights.act("robot_0", np.zeros((4, 10, 10), dtype=np.float32)) in range(4)
     assert main(["evaluate", "--run", str(run), "--episodes", "1", "--out", str(tmp_path / "eval")]) == 0
     with pytest.raises(Exception, match="shape|size"):
         DQNLearner.load(run / record["checkpoint"], warehouse_env.env(paper_case(3)))

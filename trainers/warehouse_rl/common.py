@@ -2,6 +2,7 @@
 
 The independent trainers, and every trainer's evaluation, talk to an
 environment only through the PettingZoo AEC API (``agent_iter``, ``last``,
+``step``), or for a parallel evaluation its parallel API (``reset``,
 ``step``); the shared-policy learners train on the batch simulator and log
 the same columns. Metrics come from what that API gives:
 the return is the sum of the rewards ``last()`` reports, moves are the
@@ -83,6 +84,27 @@ def play_episode(env, choose: Callable[[str, object, dict], int], seed: int | No
             action = choose(agent, obs, info)
             stats.acted(agent)
         env.step(action)
+    return stats
+
+
+def play_parallel_episode(env, choose: Callable[[dict], dict], seed: int | None = None) -> EpisodeStats:
+    """Run one episode of a parallel env with ``choose({agent: observation}) -> {agent: action}`` per cycle.
+
+    ``choose`` gets the observations of the robots in ``env.agents``; the
+    metrics are those of :func:`play_episode` (a move is an action given to a
+    live robot).
+    """
+    observations, infos = env.reset(seed=seed)
+    stats = EpisodeStats(env.possible_agents)
+    for agent in env.agents:
+        stats.observed(agent, 0.0, False, False, infos[agent])
+    while env.agents:
+        actions = choose({agent: observations[agent] for agent in env.agents})
+        for agent in actions:
+            stats.acted(agent)
+        observations, rewards, terminations, truncations, infos = env.step(actions)
+        for agent, reward in rewards.items():
+            stats.observed(agent, reward, terminations[agent], truncations[agent], infos[agent])
     return stats
 
 

@@ -130,6 +130,11 @@ class DQNLearner(IndependentLearner):
     def _greedy(self, i: int, observation, rng: np.random.Generator) -> int:
         return int(self.nets.q_values(i, self._vector(observation)).argmax())
 
+    def _greedy_batch(self, batch) -> np.ndarray:
+        """One batched pass of the robots' policy networks (``q_values_batch``), argmax per robot."""
+        x = np.asarray(batch.observations, dtype=np.float32).reshape(len(batch.index), self.n_in)
+        return self.nets.q_values_batch(batch.index, x).argmax(axis=1)
+
     def _episode(self, seed: int | None) -> EpisodeStats:
         """One episode of the report's Algorithm 2; every agent i has its own Q_i, Q'_i and D_i.
 

@@ -47,6 +47,7 @@ from typing import Literal
 import numpy as np
 
 from warehouse_env.validation import check_choice, check_dataclass, check_int, check_number, setting
+from warehouse_rl.acting import Acting, ObservationBatch, evaluate_policy, parallel_twin, read_batch
 from warehouse_rl.algorithms.checkpoints import (
     CHECKPOINT_FORMAT,
     UNREADABLE,
@@ -95,12 +96,15 @@ class LearnerConfig:
             )
 
 
-class IndependentLearner:
+class IndependentLearner(Acting):
     """Base of the independent learners: one model per agent, trained in the AEC loop.
 
     Subclasses set ``Config``, ``algorithm`` (the registry name),
     ``checkpoint_suffix`` and ``_box_only`` (whether observations must be
-    ``Box``), and implement the model hooks ``_greedy(i, obs, rng)``,
+    ``Box``), and implement the model hooks ``_greedy(i, obs, rng)`` (one
+    agent's greedy action, in training), ``_greedy_batch(batch)`` (the greedy
+    actions of an :class:`~warehouse_rl.acting.ObservationBatch`, for
+    :meth:`predict`),
     ``_transition(i, obs, action, reward, next_obs, terminal)`` (learn from one
     completed transition, used by the AEC loop of :meth:`_episode`; a learner
     whose algorithm reads better as one loop overrides ``_episode`` instead, as
@@ -125,6 +129,8 @@ class IndependentLearner:
         self._index = {a: i for i, a in enumerate(self.agents)}
         self.n_actions = [int(env.action_space(a).n) for a in self.agents]
         self._action_start = [int(env.action_space(a).start) for a in self.agents]
+        self._action_starts = np.array(self._action_start, dtype=np.int64)
+        self._shapes = [getattr(env.observation_space(a), "shape", None) for a in self.agents]
         children = np.random.SeedSequence(self.seed).spawn(len(self.agents) + 2)
         self._rngs = [np.random.default_rng(c) for c in children[: len(self.agents)]]
         self._eval_seed = children[-2]
@@ -139,6 +145,8 @@ class IndependentLearner:
         """Whether the env's last reset was this learner's last training episode (no replay needed)."""
         self._eval_rng = np.random.default_rng(self._eval_seed)
         """Breaks ties where a model knows nothing of a state (an unseen Q-table key); reset per evaluate."""
+        self._parallel_env = None
+        """The parallel form of ``env``, made by the first ``evaluate(parallel=True)``."""
 
     @classmethod
     def from_options(cls, env, options: Mapping | None = None, *, seed: int = 0):
@@ -153,12 +161,22 @@ class IndependentLearner:
         return cls(env, cls.Config(**options), seed=seed)
 
     # ------------------------------------------------------------------ acting
-    def predict(self, agent: str, observation) -> int:
-        """The greedy action of ``agent`` for ``observation`` (no exploration, no learning)."""
-        if agent not in self._index:
-            raise KeyError(f"unknown agent {agent!r}; the agents are {self.agents}")
-        i = self._index[agent]
-        return self._greedy(i, observation, self._eval_rng) + self._action_start[i]
+    def predict(self, observations, *, deterministic: bool = True):
+        """The greedy actions of several robots at once: ``(actions, None)``, no exploration, no learning.
+
+        ``observations``: a dict ``{agent: observation}`` (actions: a dict with
+        the same keys) or an array ``(n_robots, *obs_shape)`` (actions: int64
+        ``(n_robots,)``); see :mod:`warehouse_rl.acting`. Each action is the
+        one :meth:`act` gives that robot's observation alone.
+        ``deterministic=False`` is refused: the greedy action is all these learners have.
+        """
+        if not deterministic:
+            raise ValueError(f"{self.algorithm} has no action distribution to sample: use deterministic=True")
+        batch = read_batch(observations, self.agents, self._shapes)
+        return batch.actions(self._greedy_batch(batch) + self._action_starts[batch.index]), None
+
+    def _greedy_batch(self, batch: ObservationBatch) -> np.ndarray:
+        raise NotImplementedError
 
     def _explore(self, i: int, observation) -> int:
         """Epsilon-greedy action of agent ``i`` (0-based); decays its epsilon afterwards."""
@@ -272,31 +290,24 @@ class IndependentLearner:
         return nullcontext()
 
     # -------------------------------------------------------------- evaluation
-    def evaluate(self, episodes: int = 1, seed: int | None = None) -> list[dict]:
+    def evaluate(self, episodes: int = 1, seed: int | None = None, *, parallel: bool = False) -> list[dict]:
         """Greedy episodes, no learning, no exploration; rows with ``warehouse_rl.common.COLUMNS``.
 
         ``seed`` seeds the env's first evaluation episode (None: the env's
-        stream goes on). The next :meth:`learn` (from a ``learn`` callback: the next
-        episode) replays the training resets first, so evaluating does not change what training does.
+        stream goes on). The AEC env is played turn by turn, each robot acting
+        on what it sees in its turn (:meth:`act`); ``parallel=True`` plays the
+        warehouse's parallel env instead, one :meth:`predict` per cycle on the
+        cycle's first observations, which can give other episodes
+        (:func:`warehouse_rl.acting.evaluate_policy`). The next :meth:`learn`
+        (from a ``learn`` callback: the next episode) replays the training
+        resets first, so evaluating does not change what training does.
         """
         check_int("episodes", episodes, minimum=0)
         if seed is not None:
             check_int("seed", seed, minimum=0)
-        env, index = self.env, self._index
-        rows: list[dict] = []
+        if parallel and self._parallel_env is None:
+            self._parallel_env = parallel_twin(self.env)
+        env = self._parallel_env if parallel else self.env
         self._env_in_sync = False
         self._eval_rng = np.random.default_rng(self._eval_seed)
-        for episode in range(episodes):
-            env.reset(seed=seed if episode == 0 else None)
-            stats = EpisodeStats(self.agents)
-            for agent in env.agent_iter():
-                obs, reward, termination, truncation, info = env.last()
-                stats.observed(agent, reward, termination, truncation, info)
-                if termination or truncation:
-                    env.step(None)
-                    continue
-                i = index[agent]
-                stats.acted(agent)
-                env.step(self._greedy(i, obs, self._eval_rng) + self._action_start[i])
-            rows.extend(stats.rows(episode))
-        return rows
+        return evaluate_policy(self, env, episodes, seed)

@@ -5,6 +5,9 @@ network and optimiser state (nothing shared between agents), and offers:
 
 - ``q_values(i, x)``: agent ``i``'s policy-network Q-values of one flat
   float32 observation (numpy in, numpy out), to act;
+- ``q_values_batch(agents, x)``: the Q-values ``(m, A)`` of agent
+  ``agents[j]`` for observation ``x[j]`` of ``x (m, in)``, each row the bits
+  of ``q_values`` (the stacked backend: one product per layer), for ``predict``;
 - ``targets(batch)``: ``y = r + gamma * (1 - done) * max_a' Q_target(s', a')``
   ``(n, B)`` of a :class:`warehouse_rl.algorithms.replay.Minibatch`, from the target networks;
 - ``gradient_step(obs, action, y, mask)``: the loss, the mean of

@@ -157,6 +157,17 @@ class StackedQNetworks:
         h = np.maximum(h @ w2 + b2, 0.0)
         return h @ w3 + b3
 
+    def q_values_batch(self, agents: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Q-values ``(m, A)`` of agent ``agents[j]``'s policy network for flat float32 observation ``x[j]``.
+
+        One stacked product per layer (numpy): each row is the same
+        vector-matrix product as :meth:`q_values`, so the same bits.
+        """
+        w1, b1, w2, b2, w3, b3 = (layer[agents] for layer in self.np_layers)
+        h = np.maximum(x[:, None] @ w1 + b1, 0.0)
+        h = np.maximum(h @ w2 + b2, 0.0)
+        return (h @ w3 + b3)[:, 0]
+
     def forward(self, layers, x, out=None):
         """Q-values ``(rows, B, A)`` of a batch ``x`` ``(rows, B, in)``, and the hidden activations.
 

@@ -97,6 +97,14 @@ class QLearner(IndependentLearner):
             return int(rng.integers(self.n_actions[i]))
         return int(np.argmax(row))
 
+    def _greedy_batch(self, batch) -> np.ndarray:
+        """Each robot's row looked up by its observation's bytes, argmax per row; an unseen state draws from
+        the evaluation generator, robot by robot in the batch's order (as :meth:`_greedy` does one at a time)."""
+        key, tables, rng, n_actions = self.key, self.tables, self._eval_rng, self.n_actions
+        rows = [tables[i].get(key(obs)) for i, obs in zip(batch.index, batch.observations)]
+        return np.array([rng.integers(n_actions[i]) if row is None else row.argmax()
+                         for i, row in zip(batch.index, rows)], dtype=np.int64)
+
     def _explore(self, i: int, observation) -> int:
         self._row(i, observation)
         return super()._explore(i, observation)

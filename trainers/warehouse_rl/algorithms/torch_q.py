@@ -24,7 +24,7 @@ class TorchQNetworks:
     """Per agent: ``Linear(in, h), ReLU, Linear(h, h), ReLU, Linear(h, A)``, its target copy and its optimiser."""
 
     def __init__(self, n: int, n_in: int, hidden: int, n_actions: int, config, seed: int):
-        self.config = config
+        self.config, self.n_actions = config, n_actions
         shapes = [(n_in, hidden), (1, hidden), (hidden, hidden), (1, hidden), (hidden, n_actions), (1, n_actions)]
         initial = [torch.empty(n, a, b) for a, b in shapes]
         linear_init(initial, shapes, seed)
@@ -53,6 +53,12 @@ class TorchQNetworks:
     def q_values(self, i: int, x: np.ndarray) -> np.ndarray:
         with torch.no_grad():
             return self.policy[i](torch.from_numpy(x)).numpy()
+
+    def q_values_batch(self, agents: np.ndarray, x: np.ndarray) -> np.ndarray:
+        out = np.empty((len(agents), self.n_actions), dtype=np.float32)
+        for j, i in enumerate(agents):  # separate networks: one forward each
+            out[j] = self.q_values(i, x[j])
+        return out
 
     def targets(self, batch) -> torch.Tensor:
         with torch.no_grad():

@@ -5,6 +5,12 @@ episodes (no exploration, no learning); writes their ``episodes.csv`` (the
 columns of training) to ``--out``, by default ``RUN/evaluation``. It never
 writes into the training run's own folder, and replaces an earlier
 evaluation only with ``--force``.
+
+The episodes are played through the AEC API, each robot in its turn seeing
+the moves made before it in the cycle (the numbers the docs quote). With
+``--parallel`` they are played in the parallel env instead, every robot
+deciding from the cycle's first observation, all in one batched ``predict``
+per cycle: faster, and the episodes can differ.
 """
 
 from __future__ import annotations
@@ -31,6 +37,9 @@ def evaluate(args: argparse.Namespace) -> int:
         raise ValueError(f"--out {out} holds a training run: evaluation never writes over a run's files; "
                          "leave --out out (RUN/evaluation) or give another folder")
     refuse_existing(out, [LOG_FILE], force=args.force, resume=None)
+    if args.parallel and (args.gif is not None or args.html is not None):
+        raise ValueError("--gif and --html replay the AEC episode, not the --parallel one: leave out --parallel "
+                         "or the replay")
     for option, path, suffix in (("--gif", args.gif, ".gif"), ("--html", args.html, ".html")):
         check_new_file(option, path, suffix, force=args.force)
     checkpoint = run / saved["checkpoint"]
@@ -40,7 +49,7 @@ def evaluate(args: argparse.Namespace) -> int:
     cls = learner_class(saved["algo"])
     env = make_env(saved["case"], saved["reward_closer"], saved["max_cycles"], saved["observation"])
     learner = cls.load(checkpoint, env)
-    rows = learner.evaluate(args.episodes, seed=args.seed)
+    rows = learner.evaluate(args.episodes, seed=args.seed, parallel=args.parallel)
     write_log(out / LOG_FILE, rows)
     print(f"wrote {out / LOG_FILE}")
     if args.gif is not None or args.html is not None:
@@ -60,7 +69,7 @@ def _write_replays(learner, saved: dict, args: argparse.Namespace) -> None:
     shared = getattr(learner, "env_config", None)  # the shared policies see their own "channels" view
     env = warehouse_env.env(dataclasses.replace(shared, render_mode="rgb_array")) if shared is not None else \
         make_env(saved["case"], saved["reward_closer"], saved["max_cycles"], saved["observation"], "rgb_array")
-    records = episode_frames(env, learner.predict, seed=args.seed)
+    records = episode_frames(env, learner.act, seed=args.seed)
     if args.gif is not None:
         write_episode_gif(records, args.gif, list(env.possible_agents))
         print(f"wrote {args.gif} (episode 0, greedy)")
@@ -79,6 +88,10 @@ def register(subparsers) -> None:
     parser.add_argument("--run", default="runs/train", help="folder of a trained run (default: %(default)s)")
     parser.add_argument("--episodes", type=int, default=1, help="greedy episodes (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="seeds the env's first episode (default: %(default)s)")
+    parser.add_argument("--parallel", action="store_true",
+                        help="play the parallel env: every robot decides from the cycle's first observation, "
+                             "one batched predict per cycle (faster; the episodes can differ from the default "
+                             "turn-by-turn play, whose numbers the docs quote)")
     parser.add_argument("--out", type=Path, default=None,
                         help="output folder; never the run's own (default: RUN/evaluation)")
     parser.add_argument("--force", action="store_true",

@@ -17,14 +17,16 @@ The modules, each importing only those before it:
 * :mod:`~warehouse_rl.shared.rollout`: PPO's rollout buffers, minibatches
   gathered in torch.
 * :mod:`~warehouse_rl.shared.base`: ``SharedPolicyLearner`` (``learn``,
-  ``predict``, ``evaluate``, ``save``, ``load``) and ``evaluate_policy``.
+  ``predict``, ``act``, ``evaluate``, ``save``, ``load``); ``evaluate_policy``
+  comes from :mod:`warehouse_rl.acting`.
 * :mod:`~warehouse_rl.shared.learners`: ``SharedPPOLearner`` (``--algo
   ppo-shared``) and ``SharedDQNLearner`` (``dqn-shared``).
 
 Everything here needs the ``sb3`` extra (stable-baselines3, sb3-contrib, torch).
 """
 
-from warehouse_rl.shared.base import SharedPolicyLearner, evaluate_policy
+from warehouse_rl.acting import evaluate_policy
+from warehouse_rl.shared.base import SharedPolicyLearner
 from warehouse_rl.shared.config import DISTANCES, SharedConfig, SharedDQNConfig, SharedPPOConfig
 from warehouse_rl.shared.learners import SharedDQNLearner, SharedPPOLearner
 

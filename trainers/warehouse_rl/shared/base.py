@@ -12,8 +12,9 @@ Budgets: ``learn(episodes)`` trains until that many more warehouse episodes
 have ended (the unit of the other trainers; the step size then decays
 linearly to 0 over those episodes), ``learn(timesteps=N)`` for ``N`` more slot
 steps. Evaluation plays the AEC env with greedy actions through
-:func:`warehouse_rl.common.play_episode`, so its rows and ``episodes.csv`` have
-the other trainers' columns. Each call runs with the learner's own torch
+:func:`warehouse_rl.acting.evaluate_policy` (or the parallel env, one batched
+``predict`` per cycle), so its rows and ``episodes.csv`` have the other
+trainers' columns. Each call runs with the learner's own torch
 thread count and generators and gives the caller's back
 (:mod:`warehouse_rl.shared.process`).
 """
@@ -31,6 +32,7 @@ from stable_baselines3.common.utils import configure_logger
 import warehouse_env
 from warehouse_env.config import WarehouseConfig
 from warehouse_rl import determinism
+from warehouse_rl.acting import Acting, evaluate_policy, read_batch
 from warehouse_rl.algorithms.independent import (
     UNREADABLE,
     CheckpointError,
@@ -38,7 +40,7 @@ from warehouse_rl.algorithms.independent import (
     check_checkpoint_path,
     check_int,
 )
-from warehouse_rl.common import EpisodeLog, play_episode
+from warehouse_rl.common import EpisodeLog
 from warehouse_rl.shared.checkpoint import read_checkpoint, unreadable, write_checkpoint
 from warehouse_rl.shared.config import SharedConfig
 from warehouse_rl.shared.features import DeliveryPotential, free_moves, policy_features
@@ -48,8 +50,8 @@ from warehouse_rl.shared.training import Anneal, TrainingMonitor
 from warehouse_rl.shared.vec_env import SharedPolicyVecEnv
 
 
-class SharedPolicyLearner:
-    """One SB3 policy for all robots, with the verbs ``learn``, ``predict``, ``evaluate``, ``save``, ``load``.
+class SharedPolicyLearner(Acting):
+    """One SB3 policy for all robots: ``learn``, ``predict``, ``act``, ``evaluate``, ``save``, ``load``.
 
     Subclasses set ``Config``, ``algorithm`` and the SB3 model (``_make_model``).
 
@@ -90,7 +92,7 @@ class SharedPolicyLearner:
             self.schedule = Anneal(config.alpha, config.anneal)
             self.model = self._make_model(self._policy_kwargs())
             self.model.set_logger(Logger(folder=None, output_formats=[]))  # no SB3-* folder in the temporary directory
-        self._eval_env = None
+        self._eval_env = self._eval_parallel_env = None
 
     from_options = classmethod(IndependentLearner.from_options.__func__)
     """Build a learner from a flat mapping of config fields (as the independent learners do)."""
@@ -163,34 +165,35 @@ class SharedPolicyLearner:
     """Whether ``learn`` takes an ``episodes=N`` budget (what ``warehouse-rl train --episodes`` gives)."""
     _samples_actions = True
 
-    def predict(self, agent: str, observation, deterministic: bool = True) -> int:
-        """The shared policy's action for ``agent``'s ``"channels"`` observation.
+    def predict(self, observations, *, deterministic: bool = True):
+        """The shared policy's actions for several robots' ``"channels"`` observations at once: ``(actions, None)``.
 
-        ``deterministic``: the greedy action (True) or, for PPO, one drawn from
-        the policy's distribution (False; PPO's own way of acting, drawn with
-        torch's generator, which :meth:`seed_sampling` seeds). SB3's DQN has no
-        distribution to draw from: ``dqn-shared`` accepts only True. With
-        ``mask_blocked`` the action is drawn among :func:`~warehouse_rl.shared.features.free_moves`
-        (``self.model.predict`` called directly, without ``action_masks=``, is not masked). The
-        policy sees :func:`~warehouse_rl.shared.features.policy_features` of the observation.
+        ``observations``: a dict ``{agent: observation}`` (actions: a dict
+        with the same keys) or an array ``(robots, 4, rows, cols)`` (actions:
+        int64 ``(robots,)``); see :mod:`warehouse_rl.acting`. The policy acts
+        for any robot, so a dict may name robots of another env (a map with
+        more robots) and the array may have any number of rows. One forward
+        pass of the policy on the batch's :func:`~warehouse_rl.shared.features.policy_features`.
+        ``deterministic``: the greedy actions (True) or, for PPO, actions drawn
+        from the policy's distribution (False; PPO's own way of acting, drawn
+        with torch's generator, which :meth:`seed_sampling` seeds). SB3's DQN
+        has no distribution to draw from: ``dqn-shared`` accepts only True.
+        With ``mask_blocked`` each action is drawn among its robot's
+        :func:`~warehouse_rl.shared.features.free_moves` (``self.model.predict``
+        called directly, without ``action_masks=``, is not masked).
         """
         shape = (4, self.env_config.rows, self.env_config.cols)
-        observation = np.asarray(observation)
-        if observation.shape != shape:
-            raise ValueError(
-                f"{agent}: expected a 'channels' observation of shape {shape}, got {observation.shape}; "
-                "make the env with observation='channels' on the same grid size"
-            )
+        batch = read_batch(observations, self.agents, [shape], any_agent=True)
         if not deterministic and not self._samples_actions:
             raise ValueError(f"{self.algorithm} has no action distribution to sample: use deterministic=True")
-        masks = free_moves(observation) if self.config.mask_blocked else None
-        features = policy_features(observation, self.config.distances)
+        if not batch.index.size:
+            return batch.actions(np.empty(0, dtype=np.int64)), None
+        channels = np.asarray(batch.observations)
+        masks = {"action_masks": free_moves(channels)} if self.config.mask_blocked else {}
         with self.process("torch"):
-            if masks is None:
-                action, _ = self.model.predict(features, deterministic=deterministic)
-            else:
-                action, _ = self.model.predict(features, deterministic=deterministic, action_masks=masks)
-        return int(action)
+            actions, _ = self.model.predict(policy_features(channels, self.config.distances),
+                                            deterministic=deterministic, **masks)
+        return batch.actions(np.asarray(actions, dtype=np.int64)), None
 
     def seed_sampling(self, seed: int) -> None:
         """Seed the draws of ``predict(..., deterministic=False)`` (the learner's torch generator)."""
@@ -198,19 +201,24 @@ class SharedPolicyLearner:
         with self.process("torch"):
             torch.manual_seed(seed)
 
-    def evaluate(self, episodes: int = 1, seed: int | None = None) -> list[dict]:
-        """Greedy AEC episodes, no learning; rows with ``warehouse_rl.common.COLUMNS``.
+    def evaluate(self, episodes: int = 1, seed: int | None = None, *, parallel: bool = False) -> list[dict]:
+        """Greedy episodes, no learning; rows with ``warehouse_rl.common.COLUMNS``.
 
         ``seed`` seeds the env's first evaluation episode (None: its stream
-        goes on; only random maps make episodes differ).
+        goes on; only random maps make episodes differ). The AEC env is played
+        turn by turn (:meth:`act`); ``parallel=True`` plays the parallel env,
+        one :meth:`predict` per cycle on the cycle's first observations, which
+        can give other episodes (:func:`warehouse_rl.acting.evaluate_policy`).
         """
         check_int("episodes", episodes, minimum=0)
         if seed is not None:
             check_int("seed", seed, minimum=0)
-        if self._eval_env is None:
+        if parallel and self._eval_parallel_env is None:
+            self._eval_parallel_env = warehouse_env.parallel_env(self.env_config)
+        if not parallel and self._eval_env is None:
             self._eval_env = warehouse_env.env(self.env_config)
         with self.process("torch"):
-            return evaluate_policy(self, self._eval_env, episodes, seed)
+            return evaluate_policy(self, self._eval_parallel_env if parallel else self._eval_env, episodes, seed)
 
     def save(self, path: str | Path) -> None:
         """Write the policy, optimiser state, config and warehouse config to one zip file (atomically)."""
@@ -248,21 +256,6 @@ class SharedPolicyLearner:
         except (*UNREADABLE, AttributeError) as err:
             raise unreadable(path, cls.__name__, err) from None
         return learner
-
-
-def evaluate_policy(learner: SharedPolicyLearner, env, episodes: int, seed: int | None = None, *,
-                    deterministic: bool = True) -> list[dict]:
-    """AEC episodes of ``learner`` on ``env`` (a ``"channels"`` AEC env); one row per robot per episode.
-
-    ``deterministic``: greedy actions (the default), or actions drawn from the
-    policy (see :meth:`SharedPolicyLearner.predict`).
-    """
-    rows = []
-    for episode in range(episodes):
-        stats = play_episode(env, lambda agent, obs, info: learner.predict(agent, obs, deterministic),
-                             seed=seed if episode == 0 else None)
-        rows.extend(stats.rows(episode))
-    return rows
 
 
 def _channels_config(env) -> WarehouseConfig:

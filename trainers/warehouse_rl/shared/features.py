@@ -23,20 +23,27 @@ def feature_space(rows: int, cols: int, distances: Distances) -> spaces.Box:
     return spaces.Box(-1.0, 1.0, (core.feature_size(rows, cols, distances),), dtype=np.float32)
 
 
-def policy_features(observation: np.ndarray, distances: Distances) -> np.ndarray:
-    """float32 ``(feature_size,)``: the policy's input for a ``"channels"`` observation (``warehouse_env.batch.features``)."""
-    observation = np.asarray(observation)
-    _, rows, cols = observation.shape
-    out = np.empty((1, core.feature_size(rows, cols, distances)), dtype=np.float32)
-    if not observation[1].any():
-        out[0] = core.idle_features(rows, cols, distances)
-    else:
-        core.features(core.boards_from_channels(observation[None]), *_ONE, distances, out)
-    return out[0]
+def policy_features(observations: np.ndarray, distances: Distances) -> np.ndarray:
+    """float32: the policy's input for a ``"channels"`` observation ``(4, rows, cols)``, ``(feature_size,)``,
+    or for a batch of them ``(M, 4, rows, cols)``, ``(M, feature_size)`` (``warehouse_env.batch.features``).
+
+    Each row is the same whether its observation comes alone or in a batch.
+    """
+    batch, single = _batch(observations)
+    m, _, rows, cols = batch.shape
+    out = np.empty((m, core.feature_size(rows, cols, distances)), dtype=np.float32)
+    live = batch[:, 1].reshape(m, -1).any(axis=1)
+    out[~live] = core.idle_features(rows, cols, distances)
+    if live.any():
+        robots = np.empty((np.count_nonzero(live), out.shape[1]), dtype=np.float32)
+        core.features(core.boards_from_channels(batch[live]), *_boards_of_one(live), distances, robots)
+        out[live] = robots
+    return out[0] if single else out
 
 
-def free_moves(observation: np.ndarray) -> np.ndarray:
-    """bool ``(4,)``: the moves of a ``"channels"`` observation's robot that nothing blocks.
+def free_moves(observations: np.ndarray) -> np.ndarray:
+    """bool ``(4,)``: the moves of a ``"channels"`` observation's robot that nothing blocks (``(M, 4)`` for a
+    batch ``(M, 4, rows, cols)``).
 
     A move is blocked where it would leave the grid or enter a shelf (plane
     0) or another robot's cell (plane 2), the test the env's move makes. In
@@ -45,10 +52,26 @@ def free_moves(observation: np.ndarray) -> np.ndarray:
     (it must act, and every move is then a collision); an observation
     without a robot (an idle slot) gets all four too.
     """
-    observation = np.asarray(observation)
-    if not observation[1].any():
-        return np.ones(4, dtype=bool)
-    return core.free_moves(core.boards_from_channels(observation[None]), *_ONE)[0]
+    batch, single = _batch(observations)
+    m = batch.shape[0]
+    out = np.ones((m, 4), dtype=bool)
+    live = batch[:, 1].reshape(m, -1).any(axis=1)
+    if live.any():
+        out[live] = core.free_moves(core.boards_from_channels(batch[live]), *_boards_of_one(live))
+    return out[0] if single else out
+
+
+def _batch(observations) -> tuple[np.ndarray, bool]:
+    """``(M, 4, rows, cols)`` observations, and whether one ``(4, rows, cols)`` came alone."""
+    observations = np.asarray(observations)
+    single = observations.ndim == 3
+    return (observations[None] if single else observations), single
+
+
+def _boards_of_one(live: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``ks, robots`` of :func:`~warehouse_env.batch.features.boards_from_channels`' boards: robot 0 of each."""
+    count = int(np.count_nonzero(live))
+    return np.arange(count, dtype=np.intp), np.zeros(count, dtype=np.intp)
 
 
 class DeliveryPotential:
