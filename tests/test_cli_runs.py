@@ -259,3 +259,21 @@ def test_evaluate_writes_the_first_episode_as_a_gif_and_never_over_one(q_run, tm
     one_error_line(cli("evaluate", "--run", q_run, "--out", tmp_path / "h", "--html", tmp_path / "x.htm"),
                    "evaluate", ".html")
     assert gif.read_bytes() == before
+
+
+def test_evaluate_parallel_plays_the_parallel_env_and_refuses_a_replay(q_run, tmp_path):
+    from warehouse_rl.commands.helpers import make_env
+    from warehouse_rl.common import read_log
+    from warehouse_rl.experiments.registry import learner_class
+    from warehouse_rl.experiments.runs import read_run_config
+
+    cli("evaluate", "--run", q_run, "--out", tmp_path / "p", "--episodes", "2", "--parallel", check_ok=True)
+    saved = read_run_config(q_run / "config.json")
+    learner = learner_class(saved["algo"]).load(q_run / saved["checkpoint"],
+                                                make_env(saved["case"], saved["reward_closer"], saved["max_cycles"],
+                                                         saved["observation"]))
+    expected = learner.evaluate(2, seed=0, parallel=True)
+    assert [(r["agent"], r["return"], r["moves"]) for r in read_log(tmp_path / "p" / "episodes.csv")] == \
+        [(r["agent"], r["return"], r["moves"]) for r in expected]
+    one_error_line(cli("evaluate", "--run", q_run, "--out", tmp_path / "g", "--parallel", "--gif", tmp_path / "x.gif"),
+                   "evaluate", "--parallel")

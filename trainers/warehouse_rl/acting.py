@@ -14,8 +14,8 @@ and the actions go back in the same form:
   robot ``i`` of ``possible_agents``: the actions are an int64 array
   ``(n_robots,)``.
 
-``learner.act(agent, observation)`` is one robot's action: ``predict`` on a
-batch of one. Evaluation plays the AEC env with ``act`` (each robot, in its
+``learner.act(agent, observation)`` is one robot's action: the action
+``predict`` gives that robot in any batch (the tests check it, exactly). Evaluation plays the AEC env with ``act`` (each robot, in its
 turn, sees the moves made before it in the cycle), or the parallel env with
 one ``predict`` per cycle (every robot decides from the cycle's first
 observation, so the episodes can differ): :func:`evaluate_policy`.
@@ -59,16 +59,14 @@ def read_batch(observations, agents: list[str], shapes: Sequence[tuple | None], 
     shared policy): a dict may name robots beyond ``agents`` and an array
     may have any number of rows, all of shape ``shapes[0]``.
     """
-    if isinstance(observations, Mapping):
+    if isinstance(observations, (dict, Mapping)):  # dict first: the common case, checked fastest
         names, values = list(observations), list(observations.values())
         position = {name: j for j, name in enumerate(names)} if any_agent else {a: i for i, a in enumerate(agents)}
         unknown = [name for name in names if name not in position]
         if unknown:
-            raise KeyError(f"unknown agent(s) {unknown}; the agents are {agents}")
+            raise unknown_agents(unknown, agents)
         for name, value in zip(names, values):
-            shape = shapes[0 if any_agent else position[name]]
-            if shape is not None and np.shape(value) != shape:
-                raise ValueError(f"{name}: expected an observation of shape {shape}, got {np.shape(value)}")
+            check_observation(name, value, shapes[0 if any_agent else position[name]])
         return ObservationBatch(names, np.array([position[name] for name in names], dtype=np.intp), values, True)
     if shapes[0] is None or any(shape != shapes[0] for shape in shapes):
         raise ValueError("the robots' observations have no common shape to stack: pass a dict {agent: observation}")
@@ -82,12 +80,16 @@ def read_batch(observations, agents: list[str], shapes: Sequence[tuple | None], 
     return ObservationBatch(list(agents), np.arange(rows, dtype=np.intp), array, False)
 
 
-class Acting:
-    """``act``, one robot's action, for a learner that defines the batched ``predict``."""
+def unknown_agents(names: list, agents: list[str]) -> KeyError:
+    """The error of ``predict`` and ``act`` for robots the learner does not have."""
+    return KeyError(f"unknown agent(s) {names}; the agents are {agents}")
 
-    def act(self, agent: str, observation, *, deterministic: bool = True) -> int:
-        """``agent``'s action for ``observation``: :meth:`predict` on a batch of one."""
-        return self.predict({agent: observation}, deterministic=deterministic)[0][agent]
+
+def check_observation(name: str, value, shape: tuple | None) -> None:
+    """A one-line ValueError unless ``value`` has ``shape`` (None: any)."""
+    got = value.shape if isinstance(value, np.ndarray) else np.shape(value)
+    if shape is not None and got != shape:
+        raise ValueError(f"{name}: expected an observation of shape {shape}, got {got}")
 
 
 def evaluate_policy(learner, env, episodes: int, seed: int | None = None, *, deterministic: bool = True) -> list[dict]:

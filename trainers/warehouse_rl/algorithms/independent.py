@@ -36,18 +36,22 @@ learner, move the stream on as they would for any env.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections import deque
 from collections.abc import Callable, Mapping
 from contextlib import nullcontext
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 
-from warehouse_env.validation import check_choice, check_dataclass, check_int, check_number, setting
-from warehouse_rl.acting import Acting, ObservationBatch, evaluate_policy, parallel_twin, read_batch
+from warehouse_env.validation import check_choice, check_int, check_number
+from warehouse_rl.acting import (
+    ObservationBatch,
+    check_observation,
+    evaluate_policy,
+    parallel_twin,
+    read_batch,
+    unknown_agents,
+)
 from warehouse_rl.algorithms.checkpoints import (
     CHECKPOINT_FORMAT,
     UNREADABLE,
@@ -55,6 +59,7 @@ from warehouse_rl.algorithms.checkpoints import (
     check_checkpoint_path,
 )
 from warehouse_rl.algorithms.env_checks import check_aec_env
+from warehouse_rl.algorithms.learner_config import LearnerConfig
 from warehouse_rl.common import EpisodeLog, EpisodeStats, tensorboard_writer
 from warehouse_rl.progress import LatestLengths, StepBar
 
@@ -62,41 +67,7 @@ __all__ = ["CHECKPOINT_FORMAT", "UNREADABLE", "CheckpointError", "IndependentLea
            "check_aec_env", "check_checkpoint_path", "check_choice", "check_int", "check_number"]
 
 
-@dataclass(frozen=True, kw_only=True)
-class LearnerConfig:
-    """The report's Table II parameters that both independent learners share.
-
-    Every field is a :func:`warehouse_env.validation.setting`: its meaning and
-    its range live in the field's metadata, and :func:`check_dataclass` checks
-    them all (the command line's options and help come from the same place).
-    """
-
-    epsilon_start: float = setting(0.9, "Initial exploration rate (Table II).", low=0.0, high=1.0)
-    epsilon_decay: float = setting(0.995, """Multiplied into an agent's epsilon after each of its steps
-        (Table II), or after each episode under ``epsilon_per="episode"``.""", low=0.0, high=1.0)
-    epsilon_min: float = setting(0.01, "Floor of the exploration rate (Table II).", low=0.0, high=1.0)
-    alpha: float = setting(0.001, "Learning rate (Table II): the Q-table step size, or the optimiser's "
-                           "learning rate.", low=0.0, high=math.inf)
-    gamma: float = setting(0.9, "Discount factor (Table II).", low=0.0, high=1.0)
-    epsilon_per: Literal["step", "episode"] = setting("step", """When epsilon decays: ``"step"``, after each
-        of the agent's moves (the report's text); ``"episode"``, once at the end of every episode (a
-        reading of the report's Algorithm 1, which places no decay in the loop).""")
-    greedy_after: int = setting(0, """0: explore all through training. N > 0: after N training episodes
-        every action is greedy, whatever epsilon is (a reading of the report's last-100 figures, which
-        show no exploratory move).""", minimum=0)
-
-    def __post_init__(self):
-        check_dataclass(self)
-        if self.alpha == 0.0:
-            raise ValueError("alpha must be > 0 (a learning rate of 0 learns nothing), got 0")
-        if self.epsilon_min > self.epsilon_start:
-            raise ValueError(
-                f"epsilon_min={self.epsilon_min} is above epsilon_start={self.epsilon_start}; "
-                "the floor must not exceed the initial exploration rate"
-            )
-
-
-class IndependentLearner(Acting):
+class IndependentLearner:
     """Base of the independent learners: one model per agent, trained in the AEC loop.
 
     Subclasses set ``Config``, ``algorithm`` (the registry name),
@@ -174,6 +145,20 @@ class IndependentLearner(Acting):
             raise ValueError(f"{self.algorithm} has no action distribution to sample: use deterministic=True")
         batch = read_batch(observations, self.agents, self._shapes)
         return batch.actions(self._greedy_batch(batch) + self._action_starts[batch.index]), None
+
+    def act(self, agent: str, observation, *, deterministic: bool = True) -> int:
+        """``agent``'s greedy action for ``observation``: the one :meth:`predict` gives it in any batch.
+
+        It takes the one-robot path of training's greedy moves (``_greedy``),
+        the fastest for one robot; the tests check that both agree exactly.
+        """
+        if not deterministic:
+            raise ValueError(f"{self.algorithm} has no action distribution to sample: use deterministic=True")
+        i = self._index.get(agent)
+        if i is None:
+            raise unknown_agents([agent], self.agents)
+        check_observation(agent, observation, self._shapes[i])
+        return self._greedy(i, observation, self._eval_rng) + self._action_start[i]
 
     def _greedy_batch(self, batch: ObservationBatch) -> np.ndarray:
         raise NotImplementedError

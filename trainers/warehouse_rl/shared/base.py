@@ -32,7 +32,7 @@ from stable_baselines3.common.utils import configure_logger
 import warehouse_env
 from warehouse_env.config import WarehouseConfig
 from warehouse_rl import determinism
-from warehouse_rl.acting import Acting, evaluate_policy, read_batch
+from warehouse_rl.acting import evaluate_policy, read_batch
 from warehouse_rl.algorithms.independent import (
     UNREADABLE,
     CheckpointError,
@@ -50,7 +50,7 @@ from warehouse_rl.shared.training import Anneal, TrainingMonitor
 from warehouse_rl.shared.vec_env import SharedPolicyVecEnv
 
 
-class SharedPolicyLearner(Acting):
+class SharedPolicyLearner:
     """One SB3 policy for all robots: ``learn``, ``predict``, ``act``, ``evaluate``, ``save``, ``load``.
 
     Subclasses set ``Config``, ``algorithm`` and the SB3 model (``_make_model``).
@@ -194,6 +194,10 @@ class SharedPolicyLearner(Acting):
             actions, _ = self.model.predict(policy_features(channels, self.config.distances),
                                             deterministic=deterministic, **masks)
         return batch.actions(np.asarray(actions, dtype=np.int64)), None
+
+    def act(self, agent: str, observation, *, deterministic: bool = True) -> int:
+        """One robot's action for its ``"channels"`` observation: :meth:`predict` on a batch of one."""
+        return self.predict({agent: observation}, deterministic=deterministic)[0][agent]
 
     def seed_sampling(self, seed: int) -> None:
         """Seed the draws of ``predict(..., deterministic=False)`` (the learner's torch generator)."""
