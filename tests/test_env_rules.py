@@ -18,7 +18,7 @@ import pytest
 import warehouse_env
 from warehouse_env import WarehouseConfig, paper_case
 from warehouse_env.core import BLOCKED, DELTAS, Warehouse, open_moves, shortest_distances
-from warehouse_env.render import CELL_PIXELS
+from warehouse_env.render import CELL_PIXELS, PALETTE
 
 RIGHT, LEFT, UP, DOWN = 0, 1, 2, 3
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "environment.md"
@@ -457,6 +457,27 @@ def test_render_rgb_array():
     env.step(RIGHT)
     moved = env.render()
     assert centre(moved, 0, 1) == robot0 and centre(moved, 0, 0) == empty
+
+
+def test_lifelong_renders_count_each_robots_deliveries():
+    from warehouse_env.render import PIP
+
+    fields = {"tasks": "lifelong", "task_cells": [(0, 1), (0, 3), (2, 1), (2, 3)], "observation": "channels"}
+    text = make("A a . .\n. . . .\nB . b .", **fields, render_mode="ansi")
+    image = make("A a . .\n. . . .\nB . b .", **fields, render_mode="rgb_array")
+    assert text.render().endswith("\ndeliveries: A 0, B 0\n")
+    pip = (CELL_PIXELS // 4 + 1 + 12, CELL_PIXELS + CELL_PIXELS // 4 + 1)  # robot_0's first pip, on (0, 1)
+    colour = tuple(image.render()[pip])
+    for env in (text, image):
+        env.step(RIGHT)  # robot_0 delivers and gets a new delivery point at once
+    world = text.unwrapped.world
+    assert world.deliveries == [1, 0] and world.goals[0] != (0, 1)
+    r, c = world.goals[0]
+    drawn = text.render().splitlines()
+    assert drawn[-1] == "deliveries: A 1, B 0" and drawn[r].split()[c] == "a"
+    frame = image.render()
+    assert tuple(frame[pip]) == PIP != colour
+    assert tuple(frame[pip[0], pip[1] + 3]) == tuple(PALETTE[0])  # one pip: the next one's place is robot colour
 
 
 # --- presets -------------------------------------------------------------------------------------

@@ -459,3 +459,39 @@ def test_learners_leave_no_sb3_folder_in_the_temporary_directory(tmp_path, monke
     SharedDQNLearner(lanes(), SharedDQNConfig(n_envs=1, learning_starts=8, batch_size=8), seed=0).learn(
         timesteps=16, progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.zip"]
+
+
+def lifelong_map(**fields) -> WarehouseConfig:
+    """A small random map with lifelong tasks and the wait action."""
+    return dataclasses.replace(WarehouseConfig.random(5, 5, 2, 0.1, seed=3), tasks="lifelong", wait_action=True,
+                               observation="channels", **fields)
+
+
+def test_lifelong_slots_never_finish_and_end_together_by_truncation():
+    config = lifelong_map(max_cycles=30)
+    venv = SharedPolicyVecEnv(config, 2, seed=0, masks=True)
+    assert venv.action_space.n == 5
+    venv.reset()
+    masks = venv.action_masks()
+    assert masks.shape == (4, 5) and masks[:, 4].all()
+    rng = np.random.default_rng(0)
+    for step in range(1, 31):
+        _, _, dones, infos = venv.step(rng.integers(5, size=4))
+        assert dones.all() == (step == 30) and not any("idle" in info for info in infos)
+    assert all(info["TimeLimit.truncated"] and info["episode"]["l"] == 30 for info in infos)
+    assert len(venv.finished) == 2 and all(not r.delivered and r.truncated for rs in venv.finished for r in rs)
+    assert sum(info["episode"]["deliveries"] for info in infos) > 0, "random moves deliver now and then"
+    venv.close()
+
+
+def test_ppo_trains_on_lifelong_tasks_with_the_wait_action_masked():
+    pytest.importorskip("sb3_contrib")
+    config = dataclasses.replace(TINY_PPO, mask_blocked=True, distances="shelves", train_max_cycles=16)
+    learner = SharedPPOLearner(lifelong_map(max_cycles=40), config, seed=0).learn(timesteps=256, progress=False)
+    assert learner.episodes_done >= 2 and learner.model.action_space.n == 5
+    obs = channels(learner.env_config)
+    for o in obs:
+        assert free_moves(o, wait_action=True)[4]
+        assert free_moves(o, wait_action=True)[learner.predict("robot_0", o, deterministic=False)]
+    rows = learner.evaluate(1, seed=0)
+    assert [r["moves"] for r in rows] == [40, 40] and all(r["truncated"] for r in rows)

@@ -17,6 +17,8 @@ them too)."""
 BACKGROUND = (245, 245, 240)
 GRIDLINE = (200, 200, 195)
 SHELF = (90, 70, 50)
+PIP = (255, 255, 255)
+"""Colour of the delivery pips drawn on a robot under lifelong tasks."""
 PALETTE = np.array(
     [
         (31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
@@ -35,7 +37,8 @@ def ansi(world: Warehouse) -> str:
     """The grid as text: ``#`` obstacle, ``A``.. robots, ``a``.. their pending delivery points.
 
     A robot that has delivered is shown in lower case on its delivery point
-    (unless removed from the grid).
+    (unless removed from the grid). Under lifelong tasks a last line counts
+    each robot's deliveries, ``deliveries: A 2, B 0``.
     """
     rows = [["."] * world.cols for _ in range(world.rows)]
     for r, c in zip(*np.nonzero(world.obstacles)):
@@ -47,14 +50,33 @@ def ansi(world: Warehouse) -> str:
         if world.on_grid(i):
             letter = robot_letter(i)
             rows[r][c] = letter.lower() if world.done[i] else letter
-    return "\n".join(" ".join(row) for row in rows) + "\n"
+    lines = [" ".join(row) for row in rows]
+    if world.lifelong:
+        lines.append("deliveries: " + ", ".join(f"{robot_letter(i)} {n}" for i, n in enumerate(world.deliveries)))
+    return "\n".join(lines) + "\n"
+
+
+def pip_geometry(cell: int) -> tuple[int, int, int]:
+    """``(side, pitch, per_row)`` of the delivery pips on a robot's square in a ``cell``-pixel cell.
+
+    Pip ``k`` (0-based) of a robot whose square starts at ``(y0, x0)`` is the
+    ``side`` by ``side`` square at ``(y0 + 1 + pitch * (per_row - 1 - k //
+    per_row), x0 + 1 + pitch * (k % per_row))``: rows of ``per_row`` pips fill
+    the square from the bottom up, so at most ``per_row ** 2`` pips show.
+    """
+    m = max(cell // 8, 1)
+    side = max(m // 2, 1)
+    pitch = side + 1
+    return side, pitch, (cell - 4 * m + 1 - 1) // pitch
 
 
 def rgb_array(world: Warehouse, cell: int = CELL_PIXELS) -> np.ndarray:
     """An ``(rows * cell, cols * cell, 3)`` uint8 image of the grid.
 
     Shelves are dark squares, each robot a disc-like square in its colour, each
-    pending delivery point a hollow square in its robot's colour.
+    pending delivery point a hollow square in its robot's colour (the
+    robots' current ones, ``world.goals``). Under lifelong tasks each robot's
+    square carries one white pip per delivery (:func:`pip_geometry`).
     """
     image = np.empty((world.rows * cell, world.cols * cell, 3), dtype=np.uint8)
     image[:] = BACKGROUND
@@ -77,7 +99,14 @@ def rgb_array(world: Warehouse, cell: int = CELL_PIXELS) -> np.ndarray:
             continue
         colour = PALETTE[i % len(PALETTE)]
         inset = 2 * m if not world.done[i] else 3 * m
-        image[r * cell + inset : (r + 1) * cell - inset + 1, c * cell + inset : (c + 1) * cell - inset + 1] = colour
+        y0, x0 = r * cell + inset, c * cell + inset
+        image[y0 : (r + 1) * cell - inset + 1, x0 : (c + 1) * cell - inset + 1] = colour
+        if world.lifelong:
+            side, pitch, per_row = pip_geometry(cell)
+            for k in range(min(world.deliveries[i], per_row * per_row)):
+                y = y0 + 1 + pitch * (per_row - 1 - k // per_row)
+                x = x0 + 1 + pitch * (k % per_row)
+                image[y : y + side, x : x + side] = PIP
     return image
 
 

@@ -255,3 +255,32 @@ def test_batch_env_follows_the_seeds_of_the_parallel_env_and_refuses_a_live_rese
     live["_reset"] = torch.tensor([[True], [False], [False]])
     with pytest.raises(RuntimeError, match="only when its episode has ended"):
         env.reset(live)
+
+
+LIFELONG = {"tasks": "lifelong", "wait_action": True, "observation": "channels", "max_cycles": 10}
+"""SMALL with lifelong tasks and the wait action: robots never terminate, all truncate at cycle 10."""
+
+
+def test_batch_env_under_lifelong_tasks_with_the_wait_action_truncates_every_robot_together():
+    env = batch_env(SMALL, num_envs=2, seed=0, **LIFELONG)
+    check_env_specs(env)
+    assert env.action_spec[GROUP, "action"].space.n == 5
+    torch.manual_seed(0)
+    td = env.rollout(25, break_when_any_done=False)
+    assert td[GROUP, "action_mask"].shape == (2, 25, 2, 5) and td[GROUP, "action_mask"][..., 4].all()
+    robots, root = td["next", GROUP], td["next"]
+    assert not robots["terminated"].any() and not root["terminated"].any()
+    ends = root["truncated"].squeeze(-1)
+    assert ends.nonzero()[:, 1].tolist() == [9, 19, 9, 19]  # both warehouses, every 10 cycles
+    assert torch.equal(robots["truncated"].squeeze(-1).all(-1), ends) and torch.equal(root["done"], root["truncated"])
+    assert td[GROUP, "mask"].all()
+
+
+def test_make_env_under_lifelong_tasks_with_the_wait_action():
+    env = make_env(SMALL, seed=0, **LIFELONG)
+    check_env_specs(env)
+    assert env.action_spec[GROUP, "action"].space.n == 5
+    td = env.rollout(10, break_when_any_done=False)
+    assert td[GROUP, "action_mask"].shape == (10, 2, 5)
+    robots = td["next", GROUP]
+    assert not robots["terminated"].any() and robots["truncated"][-1].all() and not robots["truncated"][:-1].any()

@@ -22,12 +22,15 @@ What TorchRL sees, one group ``"robots"`` of all robots (batch dim n_robots):
 * ``("robots", "observation")``: the env's observation (``flatten=True`` for
   MLP policies such as ``MultiAgentMLP``);
 * ``("robots", "action_mask")``: bool ``(n_robots, 4)``, the moves not
-  blocked by walls or obstacles; the categorical action spec carries it too;
+  blocked by walls or obstacles (``(n_robots, 5)`` with ``wait_action=True``,
+  the wait always allowed); the categorical action spec carries it too;
 * ``("robots", "mask")``: all True while the episode runs; with
   ``fixed_agents=False``, False for robots whose episode has ended, which
   from then on read zeros (set ``loss.loss_mask_key = ("robots", "mask")``);
 * ``("robots", "done" | "terminated" | "truncated")`` per robot, and the root
   ``"done"`` once every robot is done (all delivered, or ``max_cycles``);
+  under lifelong tasks (``tasks="lifelong"``) no robot ever terminates: every
+  robot and the root are truncated together at ``max_cycles``;
 * ``("robots", "info", key)``: the env's infos (position, moves, ...;
   ``make_env`` only).
 
@@ -128,7 +131,7 @@ def _batch_env_class():
         """K warehouses of the batch simulator as one TorchRL env (see :func:`batch_env`)."""
 
         def __init__(self, vector, device=None):
-            k, n = vector.num_envs, vector.num_robots
+            k, n, a = vector.num_envs, vector.num_robots, vector.config.n_actions
             super().__init__(device=device, batch_size=torch.Size([k]), allow_done_after_reset=False)
             self.vector = vector
             """The batch simulator."""
@@ -137,10 +140,10 @@ def _batch_env_class():
             robots = {"observation": Unbounded((k, n, *vector.observation_shape), dtype=dtype, device=self.device),
                       "mask": Categorical(2, (k, n), dtype=torch.bool, device=self.device)}
             if self._masked:
-                robots["action_mask"] = Categorical(2, (k, n, 4), dtype=torch.bool, device=self.device)
+                robots["action_mask"] = Categorical(2, (k, n, a), dtype=torch.bool, device=self.device)
             self.observation_spec = Composite({GROUP: Composite(robots, shape=(k, n))}, shape=(k,))
             self.action_spec = Composite({GROUP: Composite(
-                {"action": Categorical(4, (k, n), dtype=torch.int64, device=self.device)}, shape=(k, n))}, shape=(k,))
+                {"action": Categorical(a, (k, n), dtype=torch.int64, device=self.device)}, shape=(k, n))}, shape=(k,))
             self.reward_spec = Composite({GROUP: Composite(
                 {"reward": Unbounded((k, n, 1), device=self.device)}, shape=(k, n))}, shape=(k,))
             flags = ("done", "terminated", "truncated")

@@ -4,7 +4,8 @@ Each frame is the env's own ``rgb_array`` image (shelves dark, each robot a
 square in its colour, its pending delivery point a hollow square in the same
 colour), with the robot's index written on it (``0`` is ``robot_0``), a red
 outline around a robot whose move was blocked in that cycle, and a caption
-with the cycle and each robot's return so far. Pillow (which matplotlib
+with the cycle and each robot's return so far (and, under lifelong tasks,
+its deliveries so far). Pillow (which matplotlib
 brings) draws and writes it.
 """
 
@@ -34,8 +35,10 @@ def episode_frames(env, choose: Callable[[str, object], int], seed: int | None) 
     """Play one AEC episode of ``env`` (made with ``render_mode="rgb_array"``) with ``choose(agent, obs)``.
 
     One record at the start and one after each cycle: ``frame`` (the env's image),
-    ``cycle``, and per robot ``position``, ``return``, ``collisions``, ``done``,
-    ``on_grid`` and ``blocked`` (its move in the cycle just played was blocked).
+    ``cycle``, ``lifelong`` (the env's tasks are lifelong), and per robot
+    ``position``, ``goals`` (its current delivery point), ``deliveries``,
+    ``return``, ``collisions``, ``done``, ``on_grid`` and ``blocked`` (its move
+    in the cycle just played was blocked).
     """
     env.reset(seed=seed)
     world = env.unwrapped.world
@@ -44,7 +47,8 @@ def episode_frames(env, choose: Callable[[str, object], int], seed: int | None) 
     def snapshot(previous: list[int] | None) -> None:
         collisions = list(world.collisions)
         records.append({
-            "frame": env.render(), "cycle": env.unwrapped.cycle, "position": list(world.positions),
+            "frame": env.render(), "cycle": env.unwrapped.cycle, "lifelong": world.lifelong,
+            "position": list(world.positions), "goals": list(world.goals), "deliveries": list(world.deliveries),
             "return": list(world.returns), "done": [bool(d) for d in world.done],
             "on_grid": [bool(world.on_grid(i)) for i in range(len(world.done))],
             "blocked": [previous is not None and c > p for c, p in zip(collisions, previous or collisions)],
@@ -78,7 +82,10 @@ def write_episode_gif(records: list[dict], path: Path, agents: list[str]) -> Pat
         image = image_cls.fromarray(canvas)
         draw = draw_cls.Draw(image)
         returns = ", ".join(f"{r:.1f}" for r in record["return"])
-        draw.text((3, 3), f"cycle {record['cycle']}  returns {returns}", fill=(0, 0, 0))
+        caption = f"cycle {record['cycle']}  returns {returns}"
+        if record["lifelong"]:
+            caption += "  deliveries " + ", ".join(map(str, record["deliveries"]))
+        draw.text((3, 3), caption, fill=(0, 0, 0))
         for i, (r, c) in enumerate(record["position"]):
             x, y = c * cell, _CAPTION + r * cell
             if record["blocked"][i]:

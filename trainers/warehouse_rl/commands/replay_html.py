@@ -1,8 +1,9 @@
 """An episode as one self-contained HTML file: play, pause, step and scrub, with no server and no network.
 
 The page draws each cycle on a canvas exactly as the env's ``rgb_array``
-does (the same cell size, colours and shapes, pixel for pixel), with each
-robot's return and collisions in a table beside the grid. ``#frame=K`` in
+does (the same cell size, colours and shapes, pixel for pixel: each cycle's
+current delivery points and, under lifelong tasks, the delivery pips), with
+each robot's return, collisions and deliveries in a table beside the grid. ``#frame=K`` in
 the address opens it at cycle ``K``.
 """
 
@@ -12,7 +13,7 @@ import html
 import json
 from pathlib import Path
 
-from warehouse_env.render import BACKGROUND, CELL_PIXELS, GRIDLINE, PALETTE, SHELF
+from warehouse_env.render import BACKGROUND, CELL_PIXELS, GRIDLINE, PALETTE, PIP, SHELF, pip_geometry
 
 _PAGE = """<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>{title}</title>
@@ -29,7 +30,7 @@ td, th {{ padding: 2px 8px; text-align: right; border-bottom: 1px solid #ddd; }}
 <div id="controls"><button id="play">play</button> <button id="back">&lt; step</button>
 <button id="next">step &gt;</button><br><input id="scrub" type="range" min="0" max="{last}" value="0">
 <span id="label"></span></div>
-<table><thead><tr><th>robot</th><th>return</th><th>collisions</th><th>delivered</th></tr></thead>
+<table><thead><tr><th>robot</th><th>return</th><th>collisions</th><th>deliveries</th></tr></thead>
 <tbody id="robots"></tbody></table></div></main>
 <script>
 const E = {episode};
@@ -43,7 +44,7 @@ function draw() {{
   for (let y = 0; y < H; y += C) box(0, y, W, 1, E.gridline);
   for (let x = 0; x < W; x += C) box(x, 0, 1, H, E.gridline);
   for (const [r, c] of E.obstacles) box(c * C + 1, r * C + 1, C - 1, C - 1, E.shelf);
-  E.goals.forEach(([r, c], i) => {{
+  f.goals.forEach(([r, c], i) => {{
     if (f.done[i]) return;
     const y = r * C, x = c * C, colour = E.palette[i % E.palette.length], side = C - 2 * M + 1;
     box(x + M, y + M, M, side, colour); box(x + C - 2 * M + 1, y + M, M, side, colour);
@@ -52,11 +53,14 @@ function draw() {{
   f.position.forEach(([r, c], i) => {{
     if (!f.on_grid[i]) return;
     const inset = f.done[i] ? 3 * M : 2 * M, side = C - 2 * inset + 1;
-    box(c * C + inset, r * C + inset, side, side, E.palette[i % E.palette.length]);
+    const y0 = r * C + inset, x0 = c * C + inset, [pip, pitch, perRow] = E.pip;
+    box(x0, y0, side, side, E.palette[i % E.palette.length]);
+    if (E.lifelong) for (let n = 0; n < Math.min(f.deliveries[i], perRow * perRow); n++)
+      box(x0 + 1 + pitch * (n % perRow), y0 + 1 + pitch * (perRow - 1 - Math.floor(n / perRow)), pip, pip, E.pipColour);
   }});
   document.getElementById("robots").innerHTML = E.agents.map((a, i) =>
     `<tr><td style="color:${{rgb(E.palette[i % E.palette.length])}}">${{a}}</td><td>${{f.return[i].toFixed(2)}}</td>` +
-    `<td>${{f.collisions[i]}}</td><td>${{f.done[i] ? "yes" : ""}}</td></tr>`).join("");
+    `<td>${{f.collisions[i]}}</td><td>${{f.deliveries[i]}}</td></tr>`).join("");
   document.getElementById("label").textContent = `cycle ${{f.cycle}} of ${{E.frames[E.frames.length - 1].cycle}}`;
   document.getElementById("scrub").value = k;
 }}
@@ -83,11 +87,13 @@ def write_episode_html(records: list[dict], path: Path, *, config, title: str, f
 
     episode = {
         "rows": config.rows, "cols": config.cols, "cell": CELL_PIXELS, "agents": list(config.agents),
-        "obstacles": [list(cell) for cell in config.obstacles], "goals": [list(cell) for cell in config.goals],
+        "obstacles": [list(cell) for cell in config.obstacles], "lifelong": config.lifelong,
+        "pip": list(pip_geometry(CELL_PIXELS)), "pipColour": list(PIP),
         "background": list(BACKGROUND), "gridline": list(GRIDLINE), "shelf": list(SHELF),
         "palette": PALETTE.tolist(),
         "frames": [{"cycle": r["cycle"], "position": [list(map(int, p)) for p in r["position"]],
                     "return": [round(float(x), 6) for x in r["return"]], "collisions": list(map(int, r["collisions"])),
+                    "goals": [list(map(int, g)) for g in r["goals"]], "deliveries": list(map(int, r["deliveries"])),
                     "done": r["done"], "on_grid": r["on_grid"]} for r in records],
     }
     page = _PAGE.format(title=html.escape(title), width=config.cols * CELL_PIXELS, height=config.rows * CELL_PIXELS,

@@ -170,7 +170,7 @@ class SharedPolicyLearner:
         the policy's distribution (False; PPO's own way of acting, drawn with
         torch's generator, which :meth:`seed_sampling` seeds). SB3's DQN has no
         distribution to draw from: ``dqn-shared`` accepts only True. With
-        ``mask_blocked`` the action is drawn among :func:`~warehouse_rl.shared.features.free_moves`
+        ``mask_blocked`` the action is drawn among :func:`~warehouse_rl.shared.features.free_moves` (and the wait)
         (``self.model.predict`` called directly, without ``action_masks=``, is not masked). The
         policy sees :func:`~warehouse_rl.shared.features.policy_features` of the observation.
         """
@@ -183,7 +183,7 @@ class SharedPolicyLearner:
             )
         if not deterministic and not self._samples_actions:
             raise ValueError(f"{self.algorithm} has no action distribution to sample: use deterministic=True")
-        masks = free_moves(observation) if self.config.mask_blocked else None
+        masks = free_moves(observation, self.env_config.wait_action) if self.config.mask_blocked else None
         features = policy_features(observation, self.config.distances)
         with self.process("torch"):
             if masks is None:

@@ -14,6 +14,7 @@ from gymnasium import spaces
 
 from warehouse_env.batch import features as core
 from warehouse_env.batch.features import Distances
+from warehouse_env.geometry import N_ACTIONS
 
 _ONE = (np.zeros(1, dtype=np.intp), np.zeros(1, dtype=np.intp))
 
@@ -35,8 +36,9 @@ def policy_features(observation: np.ndarray, distances: Distances) -> np.ndarray
     return out[0]
 
 
-def free_moves(observation: np.ndarray) -> np.ndarray:
-    """bool ``(4,)``: the moves of a ``"channels"`` observation's robot that nothing blocks.
+def free_moves(observation: np.ndarray, wait_action: bool = False) -> np.ndarray:
+    """bool ``(4,)``: the moves of a ``"channels"`` observation's robot that nothing blocks (``(5,)`` with
+    ``wait_action``, the wait always free).
 
     A move is blocked where it would leave the grid or enter a shelf (plane
     0) or another robot's cell (plane 2), the test the env's move makes. In
@@ -46,9 +48,10 @@ def free_moves(observation: np.ndarray) -> np.ndarray:
     without a robot (an idle slot) gets all four too.
     """
     observation = np.asarray(observation)
-    if not observation[1].any():
-        return np.ones(4, dtype=bool)
-    return core.free_moves(core.boards_from_channels(observation[None]), *_ONE)[0]
+    out = np.ones(N_ACTIONS + wait_action, dtype=bool)
+    if observation[1].any():
+        out[:N_ACTIONS] = core.free_moves(core.boards_from_channels(observation[None]), *_ONE)[0]
+    return out
 
 
 class DeliveryPotential:

@@ -18,7 +18,15 @@ Episode boundaries, per slot:
   ``max_cycles``) reports ``done=True`` at that very step, with
   ``info["terminal_observation"]`` (the features of its last state) and
   ``info["TimeLimit.truncated"]`` (True for a time limit, so SB3 bootstraps
-  the value there), and ``info["episode"] = {"r": return, "l": moves}``.
+  the value there), and ``info["episode"] = {"r": return, "l": moves,
+  "deliveries": deliveries}``.
+* Under lifelong tasks (``tasks="lifelong"``) no robot delivers for good:
+  each delivery draws the robot's next delivery point, which its features
+  show at once, and every robot of a warehouse ends together at
+  ``max_cycles``, a truncation (``delivered`` stays False in the records;
+  ``deliveries`` counts them). With the wait action (``wait_action=True``)
+  the action space is ``Discrete(5)`` and the masks have a fifth column,
+  the wait, always True.
 * Robots of the same warehouse finish at different times. A finished robot's
   slot then idles until the warehouse's episode is over: it sees
   :func:`~warehouse_env.batch.features.idle_features`, gets reward 0, its
@@ -30,7 +38,8 @@ Episode boundaries, per slot:
 
 Shaping (optional): with a ``potential`` (:class:`DeliveryPotential`) the
 rewards SB3 sees are ``r + (gamma * phi(s') - phi(s))``, with ``phi = 0``
-after a delivery; the episode records keep the env's own rewards. With the
+after a one-shot delivery (a lifelong one measures ``phi(s')`` to the new
+delivery point); the episode records keep the env's own rewards. With the
 learner's discount as ``gamma`` this is potential-based shaping (Ng, Harada
 and Russell 1999); with the default ``gamma=1`` the plain difference.
 
@@ -54,6 +63,7 @@ from stable_baselines3.common.vec_env import VecEnv
 import warehouse_env
 from warehouse_env.batch import features as core
 from warehouse_env.config import WarehouseConfig
+from warehouse_env.geometry import N_ACTIONS
 from warehouse_rl.common import AgentEpisode
 from warehouse_rl.shared.features import DeliveryPotential, feature_space
 
@@ -100,7 +110,7 @@ class SharedPolicyVecEnv(VecEnv):
         self.n_robots, self.n_copies = config.n_robots, n_envs
         self.render_mode = None
         super().__init__(n_envs * self.n_robots, feature_space(config.rows, config.cols, distances),
-                         spaces.Discrete(4))
+                         spaces.Discrete(config.n_actions))
         self._copy_seeds: int | None = None
         if seed is not None:
             self.seed(seed)
@@ -204,7 +214,8 @@ class SharedPolicyVecEnv(VecEnv):
                                   delivered=bool(terminations[k, i]), truncated=not terminations[k, i])
             self._records[k][i] = record
             infos[k * n + i].update({"terminal_observation": terminal[k, i], "TimeLimit.truncated": record.truncated,
-                                     "episode": {"r": record.ret, "l": record.moves}})
+                                     "episode": {"r": record.ret, "l": record.moves,
+                                                 "deliveries": int(live_infos[f"{key}deliveries"][k, i])}})
         for k in np.flatnonzero(over):
             self.finished.append(self._records[k])
             self._records[k] = [None] * n
@@ -222,13 +233,14 @@ class SharedPolicyVecEnv(VecEnv):
         self._obs[ks, robots] = self._features(self.vector.boards, ks, robots)
 
     def action_masks(self) -> np.ndarray:
-        """``(num_envs, 4)`` bool: the free moves of each live slot's robot; idle slots may take any action."""
+        """``(num_envs, n_actions)`` bool: the free moves of each live slot's robot (the wait, with
+        ``wait_action``, always free); idle slots may take any action."""
         if not self.masks:
             raise AttributeError("this adapter was built without masks=True, so it has no action masks")
-        out = np.ones((self.n_copies, self.n_robots, 4), dtype=bool)
+        out = np.ones((self.n_copies, self.n_robots, self.config.n_actions), dtype=bool)
         ks, robots = np.nonzero(self._live)
-        out[ks, robots] = core.free_moves(self.vector.boards, ks, robots)
-        return out.reshape(self.num_envs, 4)
+        out[ks, robots, :N_ACTIONS] = core.free_moves(self.vector.boards, ks, robots)
+        return out.reshape(self.num_envs, self.config.n_actions)
 
     def close(self) -> None:
         """Close the simulator (it lets go of its arrays)."""
