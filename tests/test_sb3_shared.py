@@ -94,8 +94,8 @@ def test_adapter_matches_a_hand_run_aec_episode_where_robots_finish_apart():
     # robot_0 is done at the step it delivers, robot_1 a step later; then the copy resets.
     assert dones.tolist() == [[False, False], [True, False], [True, True]]
     assert infos[1][0]["TimeLimit.truncated"] is False
-    assert infos[1][0]["episode"] == {"r": pytest.approx(9.9), "l": 2}
-    assert infos[2][1]["episode"] == {"r": pytest.approx(-2.0 - 0.1 + 10.0), "l": 3}
+    assert infos[1][0]["episode"] == {"r": pytest.approx(9.9), "l": 2, "deliveries": 1}
+    assert infos[2][1]["episode"] == {"r": pytest.approx(-2.0 - 0.1 + 10.0), "l": 3, "deliveries": 1}
     idle = idle_features(2, 3, "none")
     assert "episode" not in infos[2][0]  # the idle slot's dummy episode is not a robot episode
     np.testing.assert_array_equal(infos[2][0]["terminal_observation"], idle)
