@@ -179,7 +179,7 @@ class SharedPolicyLearner:
         with torch's generator, which :meth:`seed_sampling` seeds). SB3's DQN
         has no distribution to draw from: ``dqn-shared`` accepts only True.
         With ``mask_blocked`` each action is drawn among its robot's
-        :func:`~warehouse_rl.shared.features.free_moves` (``self.model.predict``
+        :func:`~warehouse_rl.shared.features.free_moves` (and the wait) (``self.model.predict``
         called directly, without ``action_masks=``, is not masked).
         """
         shape = (4, self.env_config.rows, self.env_config.cols)
@@ -189,7 +189,7 @@ class SharedPolicyLearner:
         if not batch.index.size:
             return batch.actions(np.empty(0, dtype=np.int64)), None
         channels = np.asarray(batch.observations)
-        masks = {"action_masks": free_moves(channels)} if self.config.mask_blocked else {}
+        masks = {"action_masks": free_moves(channels, self.env_config.wait_action)} if self.config.mask_blocked else {}
         with self.process("torch"):
             actions, _ = self.model.predict(policy_features(channels, self.config.distances),
                                             deterministic=deterministic, **masks)

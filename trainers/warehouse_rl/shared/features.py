@@ -14,6 +14,7 @@ from gymnasium import spaces
 
 from warehouse_env.batch import features as core
 from warehouse_env.batch.features import Distances
+from warehouse_env.geometry import N_ACTIONS
 
 _ONE = (np.zeros(1, dtype=np.intp), np.zeros(1, dtype=np.intp))
 
@@ -41,9 +42,9 @@ def policy_features(observations: np.ndarray, distances: Distances) -> np.ndarra
     return out[0] if single else out
 
 
-def free_moves(observations: np.ndarray) -> np.ndarray:
-    """bool ``(4,)``: the moves of a ``"channels"`` observation's robot that nothing blocks (``(M, 4)`` for a
-    batch ``(M, 4, rows, cols)``).
+def free_moves(observations: np.ndarray, wait_action: bool = False) -> np.ndarray:
+    """bool ``(4,)``: the moves of a ``"channels"`` observation's robot that nothing blocks (``(5,)`` with
+    ``wait_action``, the wait always free; ``(M, 4)`` or ``(M, 5)`` for a batch ``(M, 4, rows, cols)``).
 
     A move is blocked where it would leave the grid or enter a shelf (plane
     0) or another robot's cell (plane 2), the test the env's move makes. In
@@ -54,10 +55,10 @@ def free_moves(observations: np.ndarray) -> np.ndarray:
     """
     batch, single = _batch(observations)
     m = batch.shape[0]
-    out = np.ones((m, 4), dtype=bool)
+    out = np.ones((m, N_ACTIONS + wait_action), dtype=bool)
     live = batch[:, 1].reshape(m, -1).any(axis=1)
     if live.any():
-        out[live] = core.free_moves(core.boards_from_channels(batch[live]), *_boards_of_one(live))
+        out[live, :N_ACTIONS] = core.free_moves(core.boards_from_channels(batch[live]), *_boards_of_one(live))
     return out[0] if single else out
 
 
