@@ -475,6 +475,6 @@ def test_ppo_trains_on_lifelong_tasks_with_the_wait_action_masked():
     obs = channels(learner.env_config)
     for o in obs:
         assert free_moves(o, wait_action=True)[4]
-        assert free_moves(o, wait_action=True)[learner.predict("robot_0", o, deterministic=False)]
+        assert free_moves(o, wait_action=True)[learner.act("robot_0", o, deterministic=False)]
     rows = learner.evaluate(1, seed=0)
     assert [r["moves"] for r in rows] == [40, 40] and all(r["truncated"] for r in rows)
