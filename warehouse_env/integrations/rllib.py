@@ -42,14 +42,28 @@ LOOPBACK_ENVIRONMENT = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0", "RAY_USAGE_STA
 mode); ``ray.init(_node_ip_address="127.0.0.1")`` alone still listens on the machine's other addresses."""
 
 
-def init_ray(address: str | None = None, *, num_cpus: int | None = None):
+def init_ray(address: str | None = None, *, num_cpus: int | None = None, hash_seed: int | None = 0):
     """Start a Ray instance on this machine, every socket on 127.0.0.1, or connect to ``address``; return ``ray``.
 
     Without ``address`` this sets :data:`LOOPBACK_ENVIRONMENT` (inherited by
     Ray's processes) and refuses to start if ray was imported before without
     it. With ``address`` (``"HEAD_IP:6379"``, ``"auto"``) it joins that
     cluster as any ``ray.init(address=...)`` does.
+
+    ``hash_seed`` is the ``PYTHONHASHSEED`` of every Ray worker this job
+    starts (its env runners), given as ``runtime_env={"env_vars": ...}``:
+    RLlib batches each step's robots in the order of a ``set`` of their
+    names, which follows the process's string hashes, so a worker with a
+    random hash seed hands the policy's random draws to the robots in a
+    random order and a seeded run is not reproduced. None leaves the
+    workers' hash seeds random. The driver's own hash seed (it samples with
+    ``num_env_runners=0``) is fixed only by starting Python with
+    ``PYTHONHASHSEED`` set.
     """
+    if hash_seed is not None and (isinstance(hash_seed, bool) or not isinstance(hash_seed, int)
+                                  or not 0 <= hash_seed <= 4294967295):
+        raise ValueError(f"hash_seed must be None or an int in 0..4294967295 (PYTHONHASHSEED), got {hash_seed!r}")
+    runtime_env = None if hash_seed is None else {"env_vars": {"PYTHONHASHSEED": str(hash_seed)}}
     if address is None:
         if "ray" not in sys.modules:
             os.environ.update(LOOPBACK_ENVIRONMENT)
@@ -62,11 +76,12 @@ def init_ray(address: str | None = None, *, num_cpus: int | None = None):
                 "would listen on every address of this machine: call init_ray() before importing ray, "
                 "or set RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 in the environment"
             )
-        ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, _node_ip_address="127.0.0.1")
+        ray.init(address="local", num_cpus=num_cpus, include_dashboard=False, _node_ip_address="127.0.0.1",
+                 runtime_env=runtime_env)
     else:
         import ray
 
-        ray.init(address=address)
+        ray.init(address=address, runtime_env=runtime_env)
     return ray
 
 
