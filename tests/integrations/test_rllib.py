@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.util
 import ipaddress
+import json
 import math
 import os
 import socket
@@ -279,3 +280,127 @@ def test_the_blocks_in_the_docs_train(ray_local, run_recipes):
     first, masked = run_recipes("rllib")
     assert math.isfinite(first["result"]["env_runners"]["episode_return_mean"])
     assert math.isfinite(masked["masked_result"]["learners"]["shared"]["total_loss"])
+
+
+# Seeded runs
+
+
+def trained(config, iterations: int = 2) -> tuple[list[float], dict]:
+    """Each iteration's mean return and the shared module's final weights, of a fresh build of ``config``."""
+    algo = config.build_algo()
+    try:
+        returns = [algo.train()["env_runners"]["episode_return_mean"] for _ in range(iterations)]
+        weights = {k: v.numpy().copy() for k, v in algo.get_module("shared").state_dict().items()}
+        if algo.env_runner_group.num_remote_env_runners():
+            hash_seeds = algo.env_runner_group.foreach_env_runner(lambda r: os.environ.get("PYTHONHASHSEED"),
+                                                                  local_env_runner=False)
+            assert set(hash_seeds) == {"0"}, f"the env runners' PYTHONHASHSEED: {hash_seeds}"
+    finally:
+        algo.stop()
+    return returns, weights
+
+
+@pytest.mark.parametrize("runners", [0, 1, 2])
+def test_a_seeded_run_is_reproduced_returns_and_weights(ray_local, runners):
+    # Four robots (the env's default case): RLlib orders each step's robots by a set of their names, so
+    # without init_ray's PYTHONHASHSEED for the runners the policy's draws reach the robots in a random order.
+    config = ppo({"max_cycles": 50}).env_runners(num_env_runners=runners).training(train_batch_size_per_learner=400)
+    first, again = trained(config), trained(config)
+    assert first[0] == again[0] and all(math.isfinite(r) for r in first[0])
+    assert first[1].keys() == again[1].keys()
+    for name, w in first[1].items():
+        np.testing.assert_array_equal(w, again[1][name], err_msg=name)
+
+
+def test_init_ray_refuses_a_bad_hash_seed():
+    with pytest.raises(ValueError, match="hash_seed must be None or an int in 0..4294967295"):
+        rllib.init_ray(hash_seed=-1)
+
+
+# The vector env: warehouse_env.vector_env behind RLlib's VectorMultiAgentEnv
+
+
+def vectorised(config, num_envs: int):
+    from warehouse_env.integrations import rllib_vector
+
+    return config.env_runners(env_runner_cls=rllib_vector.WarehouseVectorEnvRunner, num_envs_per_env_runner=num_envs)
+
+
+def as_bytes(x) -> bytes:
+    """An observation's bytes (a dict observation's, key after key)."""
+    return b"".join(as_bytes(x[k]) for k in sorted(x)) if isinstance(x, dict) else np.asarray(x).tobytes()
+
+
+def sampled(config, steps: int, explore: bool) -> list[tuple]:
+    """Per robot of every episode sampled by the local runner: observations, actions, rewards and flags."""
+    algo = config.build_algo()
+    try:
+        episodes = algo.env_runner.sample(num_timesteps=steps, explore=explore)
+        assert math.isfinite(algo.train()["learners"]["shared"]["total_loss"])
+    finally:
+        algo.stop()
+    rows = []
+    for episode in episodes:
+        for agent, a in sorted(episode.agent_episodes.items()):
+            rows.append((agent, [as_bytes(x) for x in a.get_observations()], np.asarray(a.get_actions()).tolist(),
+                         np.asarray(a.get_rewards()).tolist(), a.is_terminated, a.is_truncated))
+    return rows
+
+
+@pytest.mark.parametrize(("env_config", "num_envs", "explore"), [
+    ({"config": WarehouseConfig(**ROW)}, 1, True),  # episodes of different lengths: the same draws, the same steps
+    ({"config": warehouse_env.paper_case(3), "observation": "channels", "max_cycles": 20}, 4, False),
+    ({"mask_in_observation": True, "action_mask": True, "max_cycles": 10}, 3, False),
+], ids=["one-row-1-env", "case3-4-envs", "masked-3-envs"])
+def test_the_vector_env_samples_what_the_per_env_path_samples(ray_local, env_config, num_envs, explore):
+    config = ppo(env_config).env_runners(num_envs_per_env_runner=num_envs)
+    if "mask_in_observation" in env_config:
+        from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+        from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+        from ray.rllib.examples.rl_modules.classes.action_masking_rlm import ActionMaskingTorchRLModule
+
+        spec = RLModuleSpec(module_class=ActionMaskingTorchRLModule)
+        config = config.rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={"shared": spec}))
+    per_env = sampled(config, 300, explore)
+    vector = sampled(vectorised(config, num_envs), 300, explore)
+    assert len(per_env) >= 2 * num_envs and vector == per_env
+
+
+def test_ppo_trains_through_the_vector_env_with_two_remote_runners(ray_local):
+    config = vectorised(ppo({"max_cycles": 30}).env_runners(num_env_runners=2), 8).training(
+        train_batch_size_per_learner=960, minibatch_size=240)
+    algo = config.build_algo()
+    try:
+        kinds = algo.env_runner_group.foreach_env_runner(lambda r: (type(r.env).__name__, r.env.num_envs),
+                                                         local_env_runner=False)
+        result = algo.train()
+    finally:
+        algo.stop()
+    assert kinds == [("WarehouseVectorMultiAgentEnv", 8)] * 2
+    runners = result["env_runners"]
+    assert runners["num_env_steps_sampled"] >= 960 and math.isfinite(runners["episode_return_mean"])
+    assert runners["num_agent_steps_sampled"] == {f"robot_{i}": runners["num_env_steps_sampled"] for i in range(4)}
+    assert math.isfinite(result["learners"]["shared"]["total_loss"])
+
+
+def test_the_vector_env_refuses_bad_input(ray_local):
+    from warehouse_env.integrations import rllib_vector
+
+    with pytest.raises(ValueError, match="does not render"):
+        rllib_vector.WarehouseVectorMultiAgentEnv({"render_mode": "rgb_array"}, num_envs=2)
+    env = rllib_vector.WarehouseVectorMultiAgentEnv({"max_cycles": 5}, num_envs=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"one action dict per warehouse \(2\), got 1"):
+        env.step([{}])
+    with pytest.raises(ValueError, match="WarehouseVectorEnvRunner builds warehouse_env.vector_env"):
+        vectorised(ppo({}).environment("CartPole-v1"), 2).build_algo()
+
+
+def test_ppo_on_a_two_node_cluster_samples_on_the_second_node():
+    """tests/integrations/rllib_two_nodes.py in a process of its own (this module's Ray is single-node)."""
+    script = Path(__file__).with_name("rllib_two_nodes.py")
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=240)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
+    seen = json.loads(run.stdout.strip().splitlines()[-1])
+    assert seen["env_runner_nodes"] == [seen["second_node"]] * 2 and seen["head_node"] != seen["second_node"]
+    assert set(seen["steps_by_node"]) == {seen["second_node"]} and seen["env_steps_trained"] >= 400
