@@ -1,21 +1,26 @@
-"""RLlib env runners on one machine: env steps per second with 0, 1 and 2 env runners.
+"""RLlib env runners on one machine: env steps per second of PPO's sampling, per-env runners against vectorised ones.
 
 The config is ``examples/rllib_ppo.py``'s (shared-policy PPO, the report's
-case 3, 2000 env steps per training iteration) on a local Ray instance
-(every socket on 127.0.0.1). Two rates per runner count:
+case 3, 50 cycles) on a local Ray instance (every socket on 127.0.0.1), for
+0, 1 and 2 env runners (``--runners``), in these kinds:
 
-* sampling: env steps per second of sampling alone (the runners sample
-  ``--steps`` env steps together, in parallel; with 0 runners the driver does);
-* training: env steps per second of whole ``algo.train()`` iterations
-  (sampling, then the PPO update in the driver).
+* ``per-env``: today's runner, RLlib's ``MultiAgentEnvRunner`` with one
+  ``WarehouseMultiAgentEnv`` per runner (``num_envs_per_env_runner=1``), the
+  baseline of every ratio;
+* ``vector K``: ``warehouse_env.integrations.rllib_vector.WarehouseVectorEnvRunner``
+  with ``num_envs_per_env_runner=K`` (``--num-envs``), K warehouses stepped
+  per call by ``warehouse_env.vector_env``.
 
-The three algorithms are built first and measured in turn, round after round
-(``--repeats``, training rounds first, then sampling rounds), and the medians
-are printed with their ratio to 0 runners, so the ratios come from figures
-taken side by side on the same machine.
+Each rate is env steps per second of ``runner.sample(num_timesteps=...)``
+alone (``--steps`` env steps for the per-env kind, ``--vector-steps`` for the
+vectorised ones; with remote runners each samples its share, in parallel).
+Every algorithm is built first; then, round after round (``--repeats``),
+each is measured in turn, so the ratios printed (each rate over ``per-env``
+with the same runner count, and over ``per-env`` with 0 runners) come from
+figures taken side by side in the same run.
 
-Run: ``python benchmarks/rllib_runners.py [--repeats 3] [--steps 2000] [--runners 0 1 2]``
-(in a venv with ``warehouse-env[rllib]``).
+Run: ``python benchmarks/rllib_runners.py [--repeats 3] [--steps 2000] [--vector-steps 8000]
+[--num-envs 16 64] [--runners 0 1 2]`` (in a venv with ``warehouse-env[rllib]``).
 """
 
 from __future__ import annotations
@@ -55,53 +60,56 @@ def sampling_rate(algo, steps: int) -> float:
     return sum(counts) / (time.perf_counter() - start)
 
 
-def training_rate(algo) -> float:
-    """Env steps per second of one ``algo.train()`` iteration."""
-    start = time.perf_counter()
-    result = algo.train()
-    return result["env_runners"]["num_env_steps_sampled"] / (time.perf_counter() - start)
+def build(example, kind: str, num_env_runners: int):
+    config = example.build_config(num_env_runners=num_env_runners)
+    if kind != "per-env":
+        from warehouse_env.integrations import rllib_vector
+
+        config = config.env_runners(env_runner_cls=rllib_vector.WarehouseVectorEnvRunner,
+                                    num_envs_per_env_runner=int(kind.split()[1]))
+    return config.build_algo()
 
 
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runners", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--num-envs", type=int, nargs="+", default=[16, 64], help="warehouses per vectorised runner")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--steps", type=int, default=2000, help="env steps per sampling measurement")
+    parser.add_argument("--steps", type=int, default=2000, help="env steps per per-env sampling measurement")
+    parser.add_argument("--vector-steps", type=int, default=8000, help="env steps per vectorised measurement")
     args = parser.parse_args(argv)
     if 0 not in args.runners:
         parser.error("--runners must include 0, the baseline of the ratios")
+    if min(args.runners) < 0 or min(args.num_envs) < 1 or args.repeats < 1 or min(args.steps, args.vector_steps) < 1:
+        parser.error("--runners must be >= 0; --num-envs, --repeats, --steps and --vector-steps >= 1")
+    kinds = ["per-env", *(f"vector {k}" for k in args.num_envs)]
     # Every algorithm's runners stay alive side by side (each asks Ray for 1 CPU).
-    ray = rllib.init_ray(num_cpus=max(os.cpu_count() or 1, sum(args.runners)))
+    ray = rllib.init_ray(num_cpus=max(os.cpu_count() or 1, len(kinds) * sum(args.runners)))
     import torch
 
     torch.set_num_threads(1)
     example = load_example()
+    cases = [(kind, n) for n in args.runners for kind in kinds]
     try:
-        algos = {n: example.build_config(num_env_runners=n).build_algo() for n in args.runners}
+        algos = {case: build(example, *case) for case in cases}
         try:
-            for algo in algos.values():  # warm-up: first forward passes, first episodes
-                training_rate(algo)
-            rates = {n: {"sampling": [], "training": []} for n in args.runners}
-            # Training first: a runner's sampled-steps count would include the sampling rounds' steps.
+            for (kind, _), algo in algos.items():  # warm-up: first forward passes, first episodes
+                sampling_rate(algo, 200 if kind == "per-env" else 1000)
+            rates = {case: [] for case in cases}
             for _ in range(args.repeats):
-                for n, algo in algos.items():
-                    rates[n]["training"].append(training_rate(algo))
-            for _ in range(args.repeats):
-                for n, algo in algos.items():
-                    rates[n]["sampling"].append(sampling_rate(algo, args.steps))
+                for (kind, n), algo in algos.items():
+                    rates[kind, n].append(sampling_rate(algo, args.steps if kind == "per-env" else args.vector_steps))
         finally:
             for algo in algos.values():
                 algo.stop()
     finally:
         ray.shutdown()
-    medians = {n: {k: statistics.median(v) for k, v in r.items()} for n, r in rates.items()}
+    medians = {case: statistics.median(r) for case, r in rates.items()}
     print(f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}; medians of {args.repeats} repeats")
-    print("| env runners | sampling (env steps/s) | ratio | training (env steps/s) | ratio |")
-    print("|---:|---:|---:|---:|---:|")
-    base = medians[0]
-    for n, m in medians.items():
-        print(f"| {n} | {m['sampling']:.0f} | {m['sampling'] / base['sampling']:.2f} "
-              f"| {m['training']:.0f} | {m['training'] / base['training']:.2f} |")
+    print("| env runners | envs per runner | sampling (env steps/s) | ratio to per-env, same runners | ratio to per-env, 0 runners |")
+    print("|---:|---|---:|---:|---:|")
+    for (kind, n), rate in medians.items():
+        print(f"| {n} | {kind} | {rate:.0f} | {rate / medians['per-env', n]:.2f} | {rate / medians['per-env', 0]:.2f} |")
     return medians
 
 

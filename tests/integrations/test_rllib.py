@@ -277,9 +277,11 @@ def test_example_trains_one_policy_per_robot(ray_local):
 
 
 def test_the_blocks_in_the_docs_train(ray_local, run_recipes):
-    first, masked = run_recipes("rllib")
+    first, masked, vector = run_recipes("rllib")
     assert math.isfinite(first["result"]["env_runners"]["episode_return_mean"])
     assert math.isfinite(masked["masked_result"]["learners"]["shared"]["total_loss"])
+    assert vector["vector_result"]["env_runners"]["num_env_steps_sampled"] >= 1600
+    assert math.isfinite(vector["vector_result"]["learners"]["shared"]["total_loss"])
 
 
 # Seeded runs
