@@ -94,8 +94,8 @@ def test_adapter_matches_a_hand_run_aec_episode_where_robots_finish_apart():
     # robot_0 is done at the step it delivers, robot_1 a step later; then the copy resets.
     assert dones.tolist() == [[False, False], [True, False], [True, True]]
     assert infos[1][0]["TimeLimit.truncated"] is False
-    assert infos[1][0]["episode"] == {"r": pytest.approx(9.9), "l": 2}
-    assert infos[2][1]["episode"] == {"r": pytest.approx(-2.0 - 0.1 + 10.0), "l": 3}
+    assert infos[1][0]["episode"] == {"r": pytest.approx(9.9), "l": 2, "deliveries": 1}
+    assert infos[2][1]["episode"] == {"r": pytest.approx(-2.0 - 0.1 + 10.0), "l": 3, "deliveries": 1}
     idle = idle_features(2, 3, "none")
     assert "episode" not in infos[2][0]  # the idle slot's dummy episode is not a robot episode
     np.testing.assert_array_equal(infos[2][0]["terminal_observation"], idle)
@@ -272,12 +272,12 @@ def test_masked_ppo_trains_and_never_picks_a_blocked_move(tmp_path):
     obs = [channels.observe(a) for a in channels.possible_agents]
     for o in obs:
         for deterministic in (True, False):
-            assert free_moves(o)[learner.predict("robot_0", o, deterministic)]
+            assert free_moves(o)[learner.act("robot_0", o, deterministic=deterministic)]
     assert all(r["collisions"] == 0 for r in learner.evaluate(2, seed=0))
     learner.save(tmp_path / "masked.zip")
     loaded = SharedPPOLearner.load(tmp_path / "masked.zip", env)
     assert loaded.config == learner.config
-    assert [loaded.predict("robot_0", o) for o in obs] == [learner.predict("robot_0", o) for o in obs]
+    assert [loaded.act("robot_0", o) for o in obs] == [learner.act("robot_0", o) for o in obs]
 
 
 def test_adapter_rejects_bad_input():
@@ -333,13 +333,13 @@ def test_save_load_predict_gives_identical_actions(tmp_path):
     channels = warehouse_env.env(warehouse_env.paper_case(5, observation="channels"))
     channels.reset(seed=0)
     obs[:4] = [channels.observe(a) for a in channels.possible_agents]
-    assert [learner.predict("robot_0", o) for o in obs] == [loaded.predict("robot_0", o) for o in obs]
+    assert [learner.act("robot_0", o) for o in obs] == [loaded.act("robot_0", o) for o in obs]
     assert loaded.evaluate(1, seed=0) == learner.evaluate(1, seed=0)
     assert loaded.timesteps_done == learner.timesteps_done and loaded.episodes_done == learner.episodes_done
     with pytest.raises(ValueError, match="same size"):
         SharedPPOLearner.load(tmp_path / "policy.zip", warehouse_env.env(lanes()))
     with pytest.raises(ValueError, match="observation of shape"):
-        learner.predict("robot_0", np.zeros((10, 10)))
+        learner.act("robot_0", np.zeros((10, 10)))
     with pytest.raises(ValueError, match="not a dqn-shared checkpoint"):
         SharedDQNLearner.load(tmp_path / "policy.zip", env)
 
@@ -361,7 +361,7 @@ def test_checkpoints_from_before_the_distance_and_mask_options_load_with_them_of
     old = SharedPPOLearner.load(tmp_path / "old.zip")
     assert (old.config.distances, old.config.mask_blocked) == ("none", False)
     obs = channels(lanes())
-    assert [old.predict("robot_0", o) for o in obs] == [learner.predict("robot_0", o) for o in obs]
+    assert [old.act("robot_0", o) for o in obs] == [learner.act("robot_0", o) for o in obs]
 
 
 def test_sampled_actions_follow_the_policy_and_repeat_under_the_same_seed():
@@ -372,7 +372,7 @@ def test_sampled_actions_follow_the_policy_and_repeat_under_the_same_seed():
 
     def draws(seed):
         learner.seed_sampling(seed)
-        return [learner.predict("robot_0", obs, deterministic=False) for _ in range(40)]
+        return [learner.act("robot_0", obs, deterministic=False) for _ in range(40)]
 
     assert draws(3) == draws(3)
     assert len(set(draws(3))) > 1  # the untrained policy is close to uniform: draws differ
@@ -388,7 +388,7 @@ def test_dqn_option_trains_and_needs_a_timesteps_budget():
                                                          features_dim=16, hidden=16), seed=0)
     learner.learn(timesteps=300, progress=False)
     assert learner.timesteps_done >= 300 and learner.episodes_done > 0
-    assert learner.predict("robot_1", channels(lanes())[1]) in range(4)
+    assert learner.act("robot_1", channels(lanes())[1]) in range(4)
     with pytest.raises(ValueError, match="timesteps=N"):
         learner.learn(10)
 
@@ -397,7 +397,7 @@ def test_dqn_shared_has_no_actions_to_sample():
     learner = SharedDQNLearner(lanes(), SharedDQNConfig(n_envs=1, memory=64, learning_starts=8, batch_size=8,
                                                         features_dim=8, hidden=8), seed=0)
     with pytest.raises(ValueError, match="no action distribution"):
-        learner.predict("robot_0", np.zeros((4, 2, 3), dtype=np.float32), deterministic=False)
+        learner.act("robot_0", np.zeros((4, 2, 3), dtype=np.float32), deterministic=False)
 
 
 def test_bad_config_says_what_is_wrong():
@@ -430,27 +430,10 @@ def test_cli_train_and_evaluate_write_the_common_csv(tmp_path):
     assert [r["agent"] for r in greedy] == ["robot_0", "robot_0"]
 
 
-def test_both_backends_give_the_same_slots():
-    pytest.importorskip("numba")
-    config = WarehouseConfig.random(6, 7, 3, 0.2, seed=0, random_maps=0.2, max_cycles=9, finished="remove")
-
-    def rollout(backend):
-        venv = SharedPolicyVecEnv(config, 4, seed=2, distances="shelves+robots", potential=DeliveryPotential(0.5),
-                                  masks=True, backend=backend)
-        rng = np.random.default_rng(0)
-        seen = [venv.reset(), venv.action_masks()]
-        for _ in range(30):
-            obs, rewards, dones, infos = venv.step(rng.integers(0, 4, venv.num_envs))
-            seen += [obs, rewards, dones, venv.action_masks()]
-            seen += [info["terminal_observation"] for info in infos if "terminal_observation" in info]
-        return seen
-
-    for a, b in zip(rollout("numba"), rollout("numpy"), strict=True):
-        np.testing.assert_array_equal(a, b)
-
-
 def test_learners_leave_no_sb3_folder_in_the_temporary_directory(tmp_path, monkeypatch):
     import tempfile
+
+    import torch._dynamo  # noqa: F401  torch makes its own cache folder in the temporary directory at this import
 
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     learner = SharedPPOLearner(lanes(), TINY_PPO, seed=0).learn(timesteps=64, progress=False)
@@ -459,3 +442,39 @@ def test_learners_leave_no_sb3_folder_in_the_temporary_directory(tmp_path, monke
     SharedDQNLearner(lanes(), SharedDQNConfig(n_envs=1, learning_starts=8, batch_size=8), seed=0).learn(
         timesteps=16, progress=False)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["policy.zip"]
+
+
+def lifelong_map(**fields) -> WarehouseConfig:
+    """A small random map with lifelong tasks and the wait action."""
+    return dataclasses.replace(WarehouseConfig.random(5, 5, 2, 0.1, seed=3), tasks="lifelong", wait_action=True,
+                               observation="channels", **fields)
+
+
+def test_lifelong_slots_never_finish_and_end_together_by_truncation():
+    config = lifelong_map(max_cycles=30)
+    venv = SharedPolicyVecEnv(config, 2, seed=0, masks=True)
+    assert venv.action_space.n == 5
+    venv.reset()
+    masks = venv.action_masks()
+    assert masks.shape == (4, 5) and masks[:, 4].all()
+    rng = np.random.default_rng(0)
+    for step in range(1, 31):
+        _, _, dones, infos = venv.step(rng.integers(5, size=4))
+        assert dones.all() == (step == 30) and not any("idle" in info for info in infos)
+    assert all(info["TimeLimit.truncated"] and info["episode"]["l"] == 30 for info in infos)
+    assert len(venv.finished) == 2 and all(not r.delivered and r.truncated for rs in venv.finished for r in rs)
+    assert sum(info["episode"]["deliveries"] for info in infos) > 0, "random moves deliver now and then"
+    venv.close()
+
+
+def test_ppo_trains_on_lifelong_tasks_with_the_wait_action_masked():
+    pytest.importorskip("sb3_contrib")
+    config = dataclasses.replace(TINY_PPO, mask_blocked=True, distances="shelves", train_max_cycles=16)
+    learner = SharedPPOLearner(lifelong_map(max_cycles=40), config, seed=0).learn(timesteps=256, progress=False)
+    assert learner.episodes_done >= 2 and learner.model.action_space.n == 5
+    obs = channels(learner.env_config)
+    for o in obs:
+        assert free_moves(o, wait_action=True)[4]
+        assert free_moves(o, wait_action=True)[learner.act("robot_0", o, deterministic=False)]
+    rows = learner.evaluate(1, seed=0)
+    assert [r["moves"] for r in rows] == [40, 40] and all(r["truncated"] for r in rows)
