@@ -47,10 +47,13 @@ def test_a_robot_follows_only_a_robot_that_moves_before_it():
 
 
 def test_a_robot_waits_and_pushes_a_later_robot_out_of_its_way():
-    # robot_0 (top priority) wants (0, 1), held by robot_1, which wants to stay: robot_1 makes way.
+    # robot_0 (top priority) wants (0, 1), held by robot_1, which would rather stay (it wants robot_0's cell).
     grid = np.zeros((2, 3), dtype=bool)
-    actions = plan(grid, [(0, 0), (0, 1)], [(0, 2), (1, 2)], [5.0, 0.5])
-    assert actions[0] == WAIT and actions[1] != WAIT
+    planner, positions, goals = LifelongPlanner(grid), [(0, 0), (0, 1)], [(0, 2), (0, 0)]
+    actions, priorities = planner.plan(positions, goals, [5.0, 0.5])
+    assert actions[0] == WAIT and actions[1] in (RIGHT, DOWN)  # robot_1 makes way; (0, 1) is kept empty
+    positions = moved(grid, positions, actions)
+    assert planner.plan(positions, goals, priorities)[0][0] == RIGHT
 
 
 def test_a_robot_in_a_dead_end_gets_out_first():
@@ -133,6 +136,8 @@ def test_bad_input_is_refused():
         play_lifelong("12x12")
     with pytest.raises(ValueError, match=r"obstacle mask"):
         LifelongPlanner(np.zeros(5, dtype=bool))
+    with pytest.raises(TypeError, match=r"call play_lifelong\(config\)"):
+        LifelongPlanner(crowded(0))
     planner = LifelongPlanner(np.zeros((3, 3), dtype=bool))
     with pytest.raises(ValueError, match="one goal and one priority per robot"):
         planner.plan([(0, 0)], [(1, 1), (2, 2)], [0.5])

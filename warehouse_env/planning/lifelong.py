@@ -43,6 +43,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from warehouse_env.config import WarehouseConfig
 from warehouse_env.core import DELTAS, WAIT, Cell, open_moves, shortest_distances
 
 _KEPT_EMPTY = -1
@@ -58,6 +59,9 @@ class LifelongPlanner:
     """
 
     def __init__(self, obstacles: np.ndarray):
+        if isinstance(obstacles, WarehouseConfig):
+            raise TypeError("LifelongPlanner takes the map's obstacle mask (env.world.layout.obstacles); "
+                            "to play a config, call play_lifelong(config)")
         obstacles = np.asarray(obstacles, dtype=bool)
         if obstacles.ndim != 2 or not obstacles.size:
             raise ValueError(
