@@ -148,3 +148,18 @@ def test_the_planners_refuse_lifelong_tasks_and_the_wait_action():
         optimal_plan(lifelong())
     with pytest.raises(ValueError, match="wait_action=False"):
         optimal_plan(warehouse_env.paper_case(1, wait_action=True))
+
+
+def test_episode_rows_count_deliveries_and_the_summary_gives_the_throughput():
+    from warehouse_rl.commands.helpers import optimum, summary
+    from warehouse_rl.common import play_episode
+
+    env = warehouse_env.env(lifelong(max_cycles=400))
+    rng = np.random.default_rng(3)
+    rows = play_episode(env, lambda agent, obs, info: int(rng.integers(5)), seed=0).rows(0)
+    counts = env.episode_summary()["deliveries"]
+    assert [r["delivered"] for r in rows] == list(counts.values()) and sum(counts.values()) > 10
+    assert optimum(env) is None
+    text = summary(rows, 1, None)
+    assert "no optimum (lifelong)" in text
+    assert text.splitlines()[-1].endswith(f"{env.episode_summary()['throughput']:.3f}")

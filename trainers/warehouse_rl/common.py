@@ -6,8 +6,10 @@ environment only through the PettingZoo AEC API (``agent_iter``, ``last``,
 ``step``); the shared-policy learners train on the batch simulator and log
 the same columns. Metrics come from what that API gives:
 the return is the sum of the rewards ``last()`` reports, moves are the
-non-None actions taken, ``delivered`` and ``truncated`` are the final
-termination and truncation flags, and collisions are read from
+non-None actions taken, ``truncated`` is the final truncation flag,
+``delivered`` the robot's deliveries (``info["deliveries"]``, where the env
+provides it: 0 or 1 for one-shot tasks, the count under lifelong tasks; else
+the final termination flag), and collisions are read from
 ``info["collisions"]`` where the env provides it (ours does; NaN elsewhere).
 """
 
@@ -31,7 +33,8 @@ class AgentEpisode:
     ret: float = 0.0
     moves: int = 0
     collisions: float = math.nan
-    delivered: bool = False
+    delivered: int = 0
+    """Deliveries: 0 or 1 in a one-shot episode, the count in a lifelong one."""
     truncated: bool = False
 
     def row(self, episode: int) -> dict:
@@ -61,7 +64,7 @@ class EpisodeStats:
         record.ret += float(reward)
         if "collisions" in info:
             record.collisions = info["collisions"]
-        record.delivered = bool(termination)
+        record.delivered = int(info["deliveries"]) if "deliveries" in info else int(termination)
         record.truncated = bool(truncation)
 
     def acted(self, agent: str) -> None:

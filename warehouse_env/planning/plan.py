@@ -1,4 +1,8 @@
-"""A plan and what the env says it achieves: :class:`Plan`, and :func:`replay` through the AEC env."""
+"""A plan and what the env says it achieves: :class:`Plan`, and :func:`replay` through the AEC env.
+
+The planners search the core (:mod:`warehouse_env.core`); only :func:`replay`
+plays the env, the one the caller hands it, through PettingZoo's public AEC API.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from warehouse_env.aec import WarehouseEnv
+from pettingzoo import AECEnv
+
+from warehouse_env.core import Warehouse
 
 KINDS = ("optimal", "budget-exhausted", "feasible", "bound")
 """The labels a :class:`Plan` carries (see :attr:`Plan.kind`)."""
@@ -74,7 +80,7 @@ def replay(env, plan: Plan, *, record: bool = False) -> dict:
     Raises ``ValueError`` when the plan does not fit the env (an action for
     the wrong robot, too few or too many actions).
     """
-    if not isinstance(env, WarehouseEnv):
+    if not isinstance(env, AECEnv) or not hasattr(env, "episode_summary"):
         raise TypeError(
             f"replay needs the AEC env (warehouse_env.env(config)), got {type(env).__name__}"
         )
@@ -122,6 +128,31 @@ def replay(env, plan: Plan, *, record: bool = False) -> dict:
     return metrics
 
 
+def core_replay(config, plan: Plan) -> dict:
+    """Play ``plan`` in the core (:class:`~warehouse_env.core.Warehouse`, the rules the envs run) and return its
+    :meth:`~warehouse_env.core.Warehouse.summary` plus ``total_return``: what :func:`replay` gives through the
+    AEC env, whose every step is the core's ``play_turn`` (finished robots kept by ``fixed_agents`` take action 0)."""
+    world = Warehouse(config.obstacle_mask(), config.spawns, config.goals,
+                      rewards=(config.reward_move, config.reward_blocked, config.reward_delivered),
+                      reward_closer=config.reward_closer, remove_finished=config.finished == "remove",
+                      max_cycles=config.max_cycles, fixed_agents=config.fixed_agents)
+    names, actions, k = config.agents, plan.actions, 0
+    while world.order:
+        i = world.agent
+        if world.done[i]:
+            world.play_turn(0)
+            continue
+        if k == len(actions) or plan.agents[k] != names[i]:
+            raise ValueError(f"the plan does not fit its config at action {k} ({names[i]} is to move){_OTHER_CONFIG}")
+        world.play_turn(actions[k])
+        k += 1
+    if k != len(actions):
+        raise ValueError(f"the episode ended after {k} of the plan's {len(actions)} actions{_OTHER_CONFIG}")
+    metrics = world.summary(names)
+    metrics["total_return"] = sum(metrics["returns"].values())
+    return metrics
+
+
 def check_budget(max_nodes, default: int) -> int:
     budget = default if max_nodes is None else max_nodes
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
@@ -137,7 +168,7 @@ def replayed(config, actions, agents, kind: str, *, bound: float | None, nodes: 
         actions=tuple(actions), agents=tuple(names[i] for i in agents), cycles=0, delivered={},
         collisions={}, bound=math.nan, nodes=nodes,
     )
-    metrics = replay(WarehouseEnv(dataclasses.replace(config, render_mode=None)), draft)
+    metrics = core_replay(config, draft)
     total = metrics["total_return"]
     return dataclasses.replace(
         draft, total_return=total, returns=metrics["returns"], cycles=metrics["cycles"],
