@@ -48,7 +48,7 @@ COLUMNS = ("map", "density", "robots", "throughput", "sd", "greedy", "greedy sd"
 def episode(config: WarehouseConfig, seed: int, policy: str) -> tuple[dict, float]:
     """The env's summary of one episode and its CPU seconds."""
     start = time.process_time()
-    summary = play_lifelong(config, seed=seed, policy=policy)
+    summary = play_lifelong(parallel_env(config), seed=seed, policy=policy)
     return summary, time.process_time() - start
 
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import warehouse_env
-from warehouse_env import WarehouseConfig
+from warehouse_env import WarehouseConfig, parallel_env
 from warehouse_env.core import WAIT
 from warehouse_env.planning import LifelongPlanner, first_priorities, play_lifelong
 
@@ -87,7 +87,7 @@ def moved(obstacles, positions, actions):
 @pytest.mark.parametrize("density", [0.0, 0.2])
 def test_no_move_is_blocked(seed, density):
     config = WarehouseConfig.random(16, 16, 48, density, seed=seed, max_cycles=100, **LIFELONG)
-    summary = play_lifelong(config, seed=seed)
+    summary = play_lifelong(parallel_env(config), seed=seed)
     assert sum(summary["collisions"].values()) == 0
     assert sum(summary["deliveries"].values()) > 0
 
@@ -95,26 +95,26 @@ def test_no_move_is_blocked(seed, density):
 def test_every_robot_delivers_again_and_again():
     config = WarehouseConfig.from_ascii(WAREHOUSE, goals=[(2, 0), (2, 9), (0, 5), (6, 5), (4, 3), (4, 6)],
                                         max_cycles=500, **LIFELONG)
-    summary = play_lifelong(config, seed=0)
+    summary = play_lifelong(parallel_env(config), seed=0)
     assert min(summary["deliveries"].values()) >= 10
     assert sum(summary["collisions"].values()) == 0
 
 
 def test_throughput_is_the_same_for_the_same_seed():
-    runs = [play_lifelong(crowded(1), seed=s)["throughput"] for s in (3, 3, 4)]
+    runs = [play_lifelong(parallel_env(crowded(1)), seed=s)["throughput"] for s in (3, 3, 4)]
     assert runs[0] == runs[1]
     assert runs[0] > 0 and runs[2] > 0
 
 
 @pytest.mark.parametrize("seed", range(3))
 def test_it_beats_greedy_without_waiting_on_a_crowded_map(seed):
-    pibt, greedy = (play_lifelong(crowded(seed), seed=seed, policy=p) for p in ("pibt", "greedy"))
+    pibt, greedy = (play_lifelong(parallel_env(crowded(seed)), seed=seed, policy=p) for p in ("pibt", "greedy"))
     assert pibt["throughput"] > 3 * greedy["throughput"]
     assert sum(greedy["collisions"].values()) > 0
 
 
 def test_throughput_is_the_envs_deliveries_per_cycle():
-    summary = play_lifelong(crowded(0), seed=0)
+    summary = play_lifelong(parallel_env(crowded(0)), seed=0)
     assert summary["cycles"] == 128
     assert summary["throughput"] == pytest.approx(sum(summary["deliveries"].values()) / 128)
 
@@ -126,17 +126,17 @@ def test_throughput_is_the_envs_deliveries_per_cycle():
 def test_configs_it_cannot_play_are_refused(fields, message):
     config = crowded(0, **fields)
     with pytest.raises(ValueError, match=message):
-        play_lifelong(config)
+        play_lifelong(parallel_env(config))
 
 
 def test_bad_input_is_refused():
     with pytest.raises(ValueError, match="unknown policy 'astar'"):
-        play_lifelong(crowded(0), policy="astar")
-    with pytest.raises(TypeError, match="play a WarehouseConfig"):
+        play_lifelong(parallel_env(crowded(0)), policy="astar")
+    with pytest.raises(TypeError, match=r"needs the parallel env \(warehouse_env.parallel_env\(config\)\)"):
         play_lifelong("12x12")
     with pytest.raises(ValueError, match=r"obstacle mask"):
         LifelongPlanner(np.zeros(5, dtype=bool))
-    with pytest.raises(TypeError, match=r"call play_lifelong\(config\)"):
+    with pytest.raises(TypeError, match=r"call play_lifelong\(parallel_env\(config\)\)"):
         LifelongPlanner(crowded(0))
     planner = LifelongPlanner(np.zeros((3, 3), dtype=bool))
     with pytest.raises(ValueError, match="one goal and one priority per robot"):

@@ -61,7 +61,7 @@ class LifelongPlanner:
     def __init__(self, obstacles: np.ndarray):
         if isinstance(obstacles, WarehouseConfig):
             raise TypeError("LifelongPlanner takes the map's obstacle mask (env.world.layout.obstacles); "
-                            "to play a config, call play_lifelong(config)")
+                            "to play a config, call play_lifelong(parallel_env(config))")
         obstacles = np.asarray(obstacles, dtype=bool)
         if obstacles.ndim != 2 or not obstacles.size:
             raise ValueError(

@@ -1,5 +1,10 @@
 """A plan and what the env says it achieves: :class:`Plan`, :func:`replay` through the AEC env, and
-:func:`play_lifelong`, the lifelong planner's episode through the parallel env."""
+:func:`play_lifelong`, the lifelong planner's episode through a parallel env.
+
+The planners search the core (:mod:`warehouse_env.core`); only :func:`replay`
+and :func:`play_lifelong` play an env, the one the caller hands them, through
+PettingZoo's public API.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +12,9 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from warehouse_env.aec import WarehouseEnv
-from warehouse_env.config import WarehouseConfig
-from warehouse_env.parallel import WarehouseParallelEnv
+from pettingzoo import AECEnv, ParallelEnv
+
+from warehouse_env.core import Warehouse
 from warehouse_env.planning.lifelong import LifelongPlanner, first_priorities
 
 KINDS = ("optimal", "budget-exhausted", "feasible", "bound")
@@ -78,7 +83,7 @@ def replay(env, plan: Plan, *, record: bool = False) -> dict:
     Raises ``ValueError`` when the plan does not fit the env (an action for
     the wrong robot, too few or too many actions).
     """
-    if not isinstance(env, WarehouseEnv):
+    if not isinstance(env, AECEnv) or not hasattr(env, "episode_summary"):
         raise TypeError(
             f"replay needs the AEC env (warehouse_env.env(config)), got {type(env).__name__}"
         )
@@ -126,6 +131,31 @@ def replay(env, plan: Plan, *, record: bool = False) -> dict:
     return metrics
 
 
+def core_replay(config, plan: Plan) -> dict:
+    """Play ``plan`` in the core (:class:`~warehouse_env.core.Warehouse`, the rules the envs run) and return its
+    :meth:`~warehouse_env.core.Warehouse.summary` plus ``total_return``: what :func:`replay` gives through the
+    AEC env, whose every step is the core's ``play_turn`` (finished robots kept by ``fixed_agents`` take action 0)."""
+    world = Warehouse(config.obstacle_mask(), config.spawns, config.goals,
+                      rewards=(config.reward_move, config.reward_blocked, config.reward_delivered),
+                      reward_closer=config.reward_closer, remove_finished=config.finished == "remove",
+                      max_cycles=config.max_cycles, fixed_agents=config.fixed_agents)
+    names, actions, k = config.agents, plan.actions, 0
+    while world.order:
+        i = world.agent
+        if world.done[i]:
+            world.play_turn(0)
+            continue
+        if k == len(actions) or plan.agents[k] != names[i]:
+            raise ValueError(f"the plan does not fit its config at action {k} ({names[i]} is to move){_OTHER_CONFIG}")
+        world.play_turn(actions[k])
+        k += 1
+    if k != len(actions):
+        raise ValueError(f"the episode ended after {k} of the plan's {len(actions)} actions{_OTHER_CONFIG}")
+    metrics = world.summary(names)
+    metrics["total_return"] = sum(metrics["returns"].values())
+    return metrics
+
+
 def check_budget(max_nodes, default: int) -> int:
     budget = default if max_nodes is None else max_nodes
     if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
@@ -141,7 +171,7 @@ def replayed(config, actions, agents, kind: str, *, bound: float | None, nodes: 
         actions=tuple(actions), agents=tuple(names[i] for i in agents), cycles=0, delivered={},
         collisions={}, bound=math.nan, nodes=nodes,
     )
-    metrics = replay(WarehouseEnv(dataclasses.replace(config, render_mode=None)), draft)
+    metrics = core_replay(config, draft)
     total = metrics["total_return"]
     return dataclasses.replace(
         draft, total_return=total, returns=metrics["returns"], cycles=metrics["cycles"],
@@ -154,18 +184,21 @@ LIFELONG_POLICIES = ("pibt", "greedy")
 """What :func:`play_lifelong` plays: the lifelong planner, or its naive comparison."""
 
 
-def play_lifelong(config, *, seed: int = 0, policy: str = "pibt") -> dict:
-    """Play one lifelong episode through the parallel env and return its ``episode_summary()``.
+def play_lifelong(env, *, seed: int = 0, policy: str = "pibt") -> dict:
+    """Play one lifelong episode through ``env`` and return its ``episode_summary()``.
 
+    ``env`` is a parallel env (``warehouse_env.parallel_env(config)``) whose
+    config has ``tasks="lifelong"`` and ``wait_action=True``; ``seed`` seeds
+    its reset (its map, if ``random_maps``, and its draws of delivery points).
     ``policy`` ``"pibt"``: :meth:`LifelongPlanner.plan` every cycle, priorities
     from :func:`first_priorities`; ``"greedy"``: :meth:`LifelongPlanner.greedy`
-    (never waits, blocked where a robot is in the way). ``config`` needs
-    ``tasks="lifelong"`` and ``wait_action=True``; ``seed`` seeds the env's
-    reset (its map, if ``random_maps``, and its draws of delivery points). The
-    figures, throughput included, are the env's own.
+    (never waits, blocked where a robot is in the way). The figures,
+    throughput included, are the env's own.
     """
-    if not isinstance(config, WarehouseConfig):
-        raise TypeError(f"play a WarehouseConfig, got {type(config).__name__}")
+    if not isinstance(env, ParallelEnv) or not hasattr(env, "episode_summary"):
+        raise TypeError(f"play_lifelong needs the parallel env (warehouse_env.parallel_env(config)), "
+                        f"got {type(env).__name__}")
+    config = env.config
     if config.tasks != "lifelong" or not config.wait_action:
         raise ValueError(
             f"play_lifelong needs tasks='lifelong' and wait_action=True (got tasks={config.tasks!r}, "
@@ -173,7 +206,6 @@ def play_lifelong(config, *, seed: int = 0, policy: str = "pibt") -> dict:
         )
     if policy not in LIFELONG_POLICIES:
         raise ValueError(f"unknown policy {policy!r}: choose one of {', '.join(LIFELONG_POLICIES)}")
-    env = WarehouseParallelEnv(dataclasses.replace(config, render_mode=None))
     env.reset(seed=seed)
     world, names = env.world, env.possible_agents
     planner = LifelongPlanner(world.layout.obstacles)
