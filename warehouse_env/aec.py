@@ -81,7 +81,7 @@ class WarehouseEnv(WarehouseAdapter, AECEnv):
         and ``action_mask`` when asked for), which every library can batch.
 
     Versions (``Warehouse-v0``):
-        0.1.0: the report's one-shot task, four moves. 0.2.0: ``tasks="lifelong"``,
+        0.1.0: the report's one-shot task, four moves. 0.2.0 (next release): ``tasks="lifelong"``,
         ``task_cells`` and ``wait_action`` (defaults unchanged: every 0.1.0
         episode plays the same); infos gain ``deliveries``, the summary
         ``deliveries`` and ``throughput``.
