@@ -141,6 +141,29 @@ def test_batch_throughput_tasks_cost_compares_lifelong_with_one_shot(batch_bench
     assert lines[-1].startswith("goal: lifelong / one-shot >= 0.8: ") and lines[-1].endswith(f"({ratio:.2f}x)")
 
 
+@pytest.mark.parametrize("tasks", ["one-shot", "lifelong"])
+def test_the_bare_kernel_resets_the_episodes_that_end(tasks):
+    """The benchmarks' core rows (``compiled.bare``: no final infos) keep stepping live warehouses past
+    ``max_cycles``: the kernel's auto-reset does not depend on the final infos being written."""
+    import dataclasses
+
+    import numpy as np
+
+    from warehouse_env import batch
+    from warehouse_env.batch import compiled, kernels
+
+    config = dataclasses.replace(paper_case(5), max_cycles=3, tasks=tasks, observation="channels")
+    params = compiled.params_of(config)
+    state = batch.new_state(batch.rules_of(config), 2)
+    everyone = np.arange(2)
+    kernels.reset(everyone, state, False)
+    outputs, finals = compiled.bare(state, params)
+    actions = np.random.default_rng(0).integers(0, 4, (10, 2, config.n_robots)).astype(np.intp)
+    for cycle_actions in actions:
+        assert kernels.step(everyone, 1, True, cycle_actions, state, params, outputs, finals) == 0
+        assert (state.cycle < 3).all() and state.acting.any(axis=1).all()
+
+
 def test_batch_throughput_ratios_and_goal_follow_the_rates(batch_bench):
     jumanji = {"rate": 1e5, "compile_seconds": 9.5}
     rows = [{"size": "10x10x4", "num_envs": 1024, "vector": 2e7, "obs_bytes": 100, "fill": 8.0,

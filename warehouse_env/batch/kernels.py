@@ -284,20 +284,21 @@ def step(ks, play, auto_reset, actions, s, r, o, f):
                     over = False
             arrived[w] = False
         episode_end[k] = over
-        if not over or not f.obs.shape[0]:
+        if not over:
             continue
-        observe_warehouse(k, 0, f.obs, words[:0], f.masks, mode, park, grid, positions, goals, done, walls, deltas, rc,
-                          pad, rows, cols, width)
-        success, makespan, cost, delivered = True, 0, 0, 0
-        for i in range(n):
-            f.ret[k, i], f.moves[k, i], f.collisions[k, i] = returns[k, i], moves[k, i], collisions[k, i]
-            f.delivered[k, i], f.deliveries[k, i] = done[k, i], s.deliveries[k, i]
-            success &= done[k, i]
-            makespan, cost = max(makespan, delivered_cycle[k, i]), cost + moves[k, i]
-            delivered += s.deliveries[k, i]
-        f.success[k], f.cycles[k] = success, cycle[k]
-        f.makespan[k], f.sum_of_costs[k] = (makespan, cost) if success else (-1, -1)
-        f.throughput[k] = delivered / max(cycle[k], 1)
+        if f.obs.shape[0]:  # the final infos (left out by compiled.bare); the reset does not depend on them
+            observe_warehouse(k, 0, f.obs, words[:0], f.masks, mode, park, grid, positions, goals, done, walls, deltas, rc,
+                              pad, rows, cols, width)
+            success, makespan, cost, delivered = True, 0, 0, 0
+            for i in range(n):
+                f.ret[k, i], f.moves[k, i], f.collisions[k, i] = returns[k, i], moves[k, i], collisions[k, i]
+                f.delivered[k, i], f.deliveries[k, i] = done[k, i], s.deliveries[k, i]
+                success &= done[k, i]
+                makespan, cost = max(makespan, delivered_cycle[k, i]), cost + moves[k, i]
+                delivered += s.deliveries[k, i]
+            f.success[k], f.cycles[k] = success, cycle[k]
+            f.makespan[k], f.sum_of_costs[k] = (makespan, cost) if success else (-1, -1)
+            f.throughput[k] = delivered / max(cycle[k], 1)
         if auto_reset:
             reset_warehouse(k, s, r.lifelong)
     if not obs.shape[0]:
