@@ -25,6 +25,7 @@ from gymnasium.vector.utils import batch_space
 
 import warehouse_env
 from warehouse_env import WarehouseConfig, paper_case, vector, vector_buffers
+from warehouse_env.batch import state as batch_state
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "vector_env.md"
 
@@ -461,3 +462,14 @@ if __name__ == "__main__":
             total += play_parallel(cfg, k_envs, seed=k_envs, episodes=args.episodes)
         total += play_turns(cfg, 1, seed=0, episodes=args.episodes)
         print(f"{config_name}: identical so far ({total} episodes in all)", flush=True)
+
+
+def test_a_record_whose_fields_changed_is_refused_until_the_kernels_file_follows():
+    from typing import NamedTuple
+
+    from warehouse_env.batch import compiled, kernels
+
+    compiled.check_layouts((batch_state.State, compiled.Params, compiled.Outputs, compiled.Finals))
+    Finals = NamedTuple("Finals", [(name, object) for name in reversed(kernels.LAYOUTS["Finals"])])
+    with pytest.raises(ImportError, match="update LAYOUTS in warehouse_env/batch/kernels.py"):
+        compiled.check_layouts((Finals,))

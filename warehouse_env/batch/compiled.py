@@ -80,6 +80,17 @@ class Finals(NamedTuple):
     throughput: np.ndarray
 
 
+def check_layouts(records) -> None:
+    """An ImportError unless each NamedTuple of ``records`` has the fields :data:`kernels.LAYOUTS` gives its name."""
+    for record in records:
+        if record._fields != kernels.LAYOUTS[record.__name__]:
+            raise ImportError(f"the fields of {record.__name__} are not those of kernels.LAYOUTS: update LAYOUTS in "
+                              "warehouse_env/batch/kernels.py with them, so that numba compiles the kernels again")
+
+
+check_layouts((State, Params, Outputs, Finals))
+
+
 @lru_cache(maxsize=64)
 def params_of(config) -> Params:
     """``config``'s :class:`Params` (cached: computing them costs more than a cycle at small K)."""

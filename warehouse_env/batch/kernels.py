@@ -27,6 +27,20 @@ MODES = {"paper": PAPER, "channels": CHANNELS, "local": LOCAL}
 """The observation modes' codes."""
 U = np.uint64
 """Unsigned indices in the copy loops: numba then skips its negative-index check, 3x to 6x slower there."""
+LAYOUTS = {
+    "State": ("walls", "spawns", "first_goals", "distances", "tasks", "task_count", "task_key", "draws", "goals",
+              "deliveries", "grid", "positions", "done", "acting", "moves", "collisions", "returns",
+              "delivered_cycle", "cycle", "turn", "arrived"),
+    "Params": ("deltas", "rewards", "rc", "closer", "max_cycles", "remove", "fixed_agents", "lifelong", "mode", "park",
+               "pad", "rows", "cols", "width"),
+    "Outputs": ("rewards", "terminations", "truncations", "active", "episode_end", "obs", "obs_masks", "position",
+                "delivery_point", "masks", "words"),
+    "Finals": ("obs", "masks", "ret", "moves", "collisions", "delivered", "deliveries", "success", "cycles",
+               "makespan", "sum_of_costs", "throughput"),
+}
+"""The fields of the NamedTuples the kernels take, in order; :mod:`~warehouse_env.batch.compiled` checks them at
+import. numba's cache keys a kernel on its arguments' types, which name a NamedTuple's class but not its fields,
+so a change of fields must change this file too (numba then compiles the kernels again)."""
 
 
 @njit(inline="always")
