@@ -9,6 +9,6 @@ the shared policy's features over the same state.
 calls one compiled call (:class:`~warehouse_env.batch.compiled.CompiledCalls`).
 """
 
-from warehouse_env.batch.state import Rules, State, new_state, observation_shape, row_col, rules_of
+from warehouse_env.batch.state import Rules, State, new_state, observation_shape, rules_of
 
-__all__ = ["Rules", "State", "new_state", "observation_shape", "row_col", "rules_of"]
+__all__ = ["Rules", "State", "new_state", "observation_shape", "rules_of"]

@@ -19,7 +19,7 @@ rewards are indexed by the core's outcome codes (MOVED, BLOCKED, DELIVERED).
 Cells are indices into a flat grid padded by an obstacle border ``pad`` wide
 (at least 1), so a move off the grid is blocked by one lookup: the padded cell
 of ``(row, col)`` is ``(row + pad) * width + col + pad`` (the core keeps
-``(row, col)`` pairs; :func:`padded_cell` and :func:`row_col` convert).
+``(row, col)`` pairs; :func:`padded_cell` converts them, and the kernels' table of coordinates back).
 """
 
 from __future__ import annotations
@@ -166,14 +166,6 @@ def empty_state(rules: Rules, num_envs: int) -> State:
 def padded_cell(rules: Rules, row, col):
     """The padded flat index of ``(row, col)`` (ints or arrays)."""
     return (np.asarray(row) + rules.pad) * rules.width + np.asarray(col) + rules.pad
-
-
-def row_col(rules: Rules, cells: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-    """int ``(*cells.shape, 2)``: the ``(row, col)`` of padded flat indices (written into ``out`` if given)."""
-    out = np.empty((*cells.shape, 2), dtype=np.intp) if out is None else out
-    np.divmod(cells, rules.width, out=(out[..., 0], out[..., 1]))
-    out -= rules.pad
-    return out
 
 
 def _load_map(rules: Rules, state: State, ks: np.ndarray, obstacles: np.ndarray, spawns, goals) -> None:
